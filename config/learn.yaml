@@ -1,0 +1,64 @@
+# Learning pipeline (dataset -> VAE -> PPO), CPU default. SI units: m, rad, s.
+# Read by fourpin.learn.*; `fourpin dataset|train-vae|train-policy|evaluate-policy
+# [--config FILE]` take another file of the same layout (e.g. config/vae_paper.yaml).
+seed: 0
+
+dataset:
+  path: data/dataset_64.npy     # uint8 (N, H, W, 3) memmap; metadata in <path>.meta.npz
+  n_images: 30000
+  n_objects: 1000               # objects drawn from fourpin.random_objects.training_set
+  image_size: 64                # px, square; rendered at camera.yaml size, then resized
+  renderer: model               # model: CameraModel.render_polygon | pybullet: sim camera
+  seed: 1
+
+# Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
+# view_distance above the object) when the image is taken: the node centres the camera
+# roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
+view:
+  xy_jitter: 0.020              # m, uniform per axis
+  gamma: [-3.141592653589793, 3.141592653589793]   # rad, uniform
+
+vae:
+  path: models/vae.pt
+  image_size: 64
+  latent_dim: 128
+  base_channels: 16
+  max_channels: 128
+  beta: 1.0                     # KL weight
+  epochs: 12
+  batch_size: 128
+  lr: 1.0e-3
+  val_fraction: 0.05
+  threads: 2
+  seed: 2
+
+# The policy's action, normalised to [-1, 1]^6: p1, p2, r over config/gripper.yaml ranges
+# and the grasp frame {G} in {V}: (x, y) within +-grasp_offset, theta within
+# +-grasp_rotation (a half turn suffices: turning the gripper by pi swaps p1 and p2).
+env:
+  grasp_offset: 0.035           # m
+  grasp_rotation: 1.5707963267948966   # rad
+  collision_penalty: 0.05       # reward when a pin lands on the object's top face
+  pool_objects: 1000            # training objects the env samples (first ones of the dataset)
+
+ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 defaults
+  buffer_size: 512              # rollout buffer, all envs together (n_steps = 512 / n_envs)
+  batch_size: 64
+  net_arch: [256, 256]          # actor and critic, two hidden layers each
+  clip_range: 0.2
+  learning_rate: 3.0e-4
+  n_epochs: 10
+  gamma: 0.99                   # irrelevant: one step per episode
+  ent_coef: 0.0
+  total_episodes: 200000        # = timesteps (one step per episode)
+  n_envs: 2
+  vec_env: dummy                # dummy | subproc
+  checkpoint_every: 10240       # episodes between atomic checkpoints
+  run_dir: runs/policy          # checkpoint, TensorBoard logs, progress.csv
+  out: models/policy.zip
+  threads: 1
+  seed: 3
+
+evaluate:
+  poses_per_object: 5           # random view poses per held-out object
+  seed: 4

@@ -1,0 +1,27 @@
+# Objects: the extruded cross-sections (the paper's eight shapes and seeded random ones).
+# Read through fourpin.config by fourpin.mesh, fourpin.random_objects and fourpin.vision.
+# SI units: metres, kilograms. config/sim.yaml repeats height, density and colours for the
+# PyBullet cell; tests/test_mesh.py fails if the two files disagree.
+#
+# Object frame: the cross-section lies in its x-y plane with the origin at the area
+# centroid; the prism is extruded along +z from its base at z = 0 to z = height.
+height: 0.040            # m, extrusion height (the column the 0.060 m pins hold)
+# 3D-printed PLA parts as in the paper: PLA is 1240 kg/m^3, printed at ~30 % infill
+# -> 400 kg/m^3; mass = density * area * height (the H: 1.664e-3 m^2 -> 0.027 kg).
+density: 400.0           # kg/m^3
+# Friction is a property of a pair of surfaces: the pin-object and table-object
+# coefficients live in config/sim.yaml (friction:), not here.
+# Colours (RGBA, 0..1) shared by the simulator's renderer, the reference rasteriser
+# (fourpin.vision.camera.CameraModel.render_polygon) and the segmentation
+# (fourpin.vision.contour): a near-black object on a light-grey table.
+colours:
+  object_rgba: [0.10, 0.10, 0.12, 1.0]
+  table_rgba: [0.90, 0.90, 0.90, 1.0]
+# Seeded random objects (fourpin.random_objects): disjoint seed ranges for the training
+# and the held-out test set; the i-th object of a set is generate(seed_start + i).
+random:
+  training_seed_start: 0
+  test_seed_start: 1000000
+  size: [0.035, 0.070]   # m, range of the largest extent (hull diameter)
+  max_vertices: 64       # GQS cost grows with the edge count
+  min_feature: 0.006     # m (the pin diameter): thinner parts and narrower notches are removed

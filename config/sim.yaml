@@ -1,0 +1,78 @@
+# The PyBullet cell (fourpin.sim): physics, friction, arm and gripper control, workspace,
+# objects and the Table 1 disturbance test. SI units: m, s, kg, N, rad.
+# World frame {W}: z up, origin at the UR5e base (DH frame 0) which stands on the table
+# top (z = 0).
+physics:
+  time_step: 0.004          # s; 250 Hz: the palms move 0.2 mm a step against 3 mm pins
+  solver_iterations: 50     # PGS iterations (PyBullet default); 100 doubles the cost, same outcomes
+  gravity: -9.81            # m/s^2 along z_W
+  contact_erp: 0.2          # contact error reduction: soft enough to keep squeezes quiet
+  # m, margin of the objects' convex hulls: Bullet's default (~1-2 mm, added outside the
+  # hull) would make every object 2-4 mm wider than its cross-section for 3 mm pins
+  collision_margin: 0.0001
+
+# Friction (Coulomb, PyBullet lateralFriction). Rationale:
+#   pins: hardened steel on 3D-printed PLA, dry: mu ~ 0.2-0.4 (PLA-steel pin-on-disc
+#         tests), we take 0.3;
+#   table: PLA on a laminated wooden table top, dry: mu ~ 0.4-0.6, we take 0.5;
+#   near_zero: the "form, not friction" runs use 0.001 on pins AND table, so the object's
+#         weight is carried by the (frictionless) table and only the pins' geometry can
+#         resist a planar force.
+friction:
+  pin: 0.3
+  table: 0.5
+  object: 1.0               # PyBullet multiplies the two bodies' coefficients; 1.0 = neutral
+  near_zero: 0.001
+  spinning: 0.0             # no torsional friction: a planar escape must be stopped by form
+  rolling: 0.0
+
+table:
+  size: [1.2, 1.0, 0.05]    # m, box; its top face is the plane z_W = 0
+  centre_xy: [0.45, 0.0]    # m
+  # colour: config/objects.yaml colours.table_rgba (shared with the vision code)
+
+objects:
+  # height, density and colours: config/objects.yaml (one definition for mesh, vision, sim)
+  spawn_area:               # planar pose of the object frame in {W}
+    x: [0.40, 0.55]
+    y: [-0.12, 0.12]
+    gamma: [-3.14159, 3.14159]
+
+arm:
+  base_xyz: [0.0, 0.0, 0.0]
+  # home: the gripper above the spawn area, approach axis pointing down (rad)
+  home: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+  position_gain: 0.3        # PyBullet POSITION_CONTROL positionGain (Kp, normalised)
+  velocity_gain: 1.0
+  max_joint_speed: 1.0      # rad/s used for planned motions (driver limit 3.1416 rad/s)
+  settle_tolerance: 0.001   # rad, target reached
+
+gripper:
+  # p1, p2 (palm gears) and r (belt) are stiff position axes; q (the centre motors) is a
+  # force-limited DC-motor axis: max_effort and max_speed come from config/gripper.yaml.
+  spread_max_force: 100.0   # N per pin joint (gear reduction: not back-drivable by the object)
+  shift_max_force: 100.0    # N per palm along x
+  belt_max_force: 1000.0    # N, the belt coupling both palms' centre axes (q1 = q2)
+  spread_speed: 0.05        # m/s, pin / palm repositioning speed
+  position_gain: 0.2
+  housing_height: 0.080     # m, flange (tool0) -> {G} origin along z_G (camera at {G})
+  contact_distance: 0.0005  # m, a pin "touches" the object closer than this
+
+grasp:
+  pin_tip_clearance: 0.006  # m, pin tips above the table top while grasping
+  lift_height: 0.10         # m
+  approach_height: 0.15     # m, {G} above the object's top face (= camera view_distance)
+  close_time: 1.5           # s, max time the palms get to close
+  hold_threshold: 0.005     # m, object must follow the gripper within this during the lift
+
+disturbance:                # Table 1 prototype experiment (paper Sec. 4.2)
+  duration: 5.0             # s, simulated time the planar force acts
+  settle_time: 0.5          # s, closing + settling before the force, and after it
+  ranges:                   # N, force magnitude uniform in [lo, hi]; direction uniform
+    none: [0.0, 0.0]
+    1n: [0.0, 1.0]
+    5n: [1.0, 5.0]
+  placement_noise: [0.0005, 0.0087]   # (m, rad) std of the manual placement (0.5 mm, 0.5 deg)
+  threshold_position: 0.002           # m, success: pose relative to {G} moved less than this
+  threshold_angle: 0.0349             # rad (2 deg)
+  trials: 20

@@ -1,0 +1,60 @@
+# The paper's autoencoder configuration (Sec. 4.3): 120,000 top-view images of
+# 256x256x3, latent 128. Runs with the same commands as config/learn.yaml, e.g.
+#   fourpin dataset --config config/vae_paper.yaml
+#   fourpin train-vae --config config/vae_paper.yaml
+# (about 23.6 GB of images and ~20x slower per image than 64x64 on this CPU).
+seed: 0
+
+dataset:
+  path: data/dataset_256.npy
+  n_images: 120000
+  n_objects: 1000
+  image_size: 256
+  renderer: model
+  seed: 1
+
+view:
+  xy_jitter: 0.020
+  gamma: [-3.141592653589793, 3.141592653589793]
+
+vae:
+  path: models/vae_256.pt
+  image_size: 256
+  latent_dim: 128
+  base_channels: 16
+  max_channels: 128
+  beta: 1.0
+  epochs: 12
+  batch_size: 64
+  lr: 1.0e-3
+  val_fraction: 0.05
+  threads: 2
+  seed: 2
+
+env:
+  grasp_offset: 0.035
+  grasp_rotation: 1.5707963267948966
+  collision_penalty: 0.05
+  pool_objects: 1000
+
+ppo:
+  buffer_size: 512
+  batch_size: 64
+  net_arch: [256, 256]
+  clip_range: 0.2
+  learning_rate: 3.0e-4
+  n_epochs: 10
+  gamma: 0.99
+  ent_coef: 0.0
+  total_episodes: 200000
+  n_envs: 2
+  vec_env: dummy
+  checkpoint_every: 10240
+  run_dir: runs/policy_256
+  out: models/policy_256.zip
+  threads: 1
+  seed: 3
+
+evaluate:
+  poses_per_object: 5
+  seed: 4

@@ -1,0 +1,100 @@
+"""Conversions between ROS messages and the core library's numpy types.
+
+Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays with one memcpy each
+way (no per-element Python loop); polygons: ``geometry_msgs/Polygon`` <-> ``(N, 2)``
+float64 arrays in metres; grasps: ``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``.
+Used by all three fourpin nodes, so it lives in one place (this package).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Point32, Polygon
+from sensor_msgs.msg import CameraInfo, Image
+
+RGB8 = 'rgb8'
+
+
+def image_to_msg(rgb: np.ndarray, stamp: Time | None = None, frame_id: str = '') -> Image:
+    """Wrap an ``(H, W, 3) uint8`` RGB array as an rgb8 ``sensor_msgs/Image``.
+
+    The pixel buffer is copied once (memcpy into the message's byte array).
+    """
+    rgb = np.ascontiguousarray(rgb)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f'expected an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}')
+    msg = Image()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(rgb.shape[0]), int(rgb.shape[1])
+    msg.encoding = RGB8
+    msg.is_bigendian = 0
+    msg.step = 3 * msg.width
+    buf = array.array('B')
+    buf.frombytes(memoryview(rgb).cast('B'))
+    msg.data = buf
+    return msg
+
+
+def msg_to_image(msg: Image) -> np.ndarray:
+    """View an rgb8 ``sensor_msgs/Image`` as an ``(H, W, 3) uint8`` array (no copy).
+
+    Raises ValueError for another encoding or a buffer that does not match its size.
+    """
+    if msg.encoding != RGB8:
+        raise ValueError(f"expected encoding '{RGB8}', got '{msg.encoding}'")
+    if msg.step < 3 * msg.width or len(msg.data) != msg.step * msg.height:
+        raise ValueError(f'image buffer of {len(msg.data)} bytes does not match '
+                         f'{msg.height} rows x {msg.step} bytes')
+    flat = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
+    return flat[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
+
+
+def camera_info_msg(k: np.ndarray, width: int, height: int, stamp: Time | None = None,
+                    frame_id: str = '') -> CameraInfo:
+    """Build a ``sensor_msgs/CameraInfo`` of an undistorted pinhole camera with intrinsics K."""
+    k = np.asarray(k, dtype=float).reshape(3, 3)
+    msg = CameraInfo()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.width, msg.height = int(width), int(height)
+    msg.distortion_model = 'plumb_bob'
+    msg.d = [0.0] * 5
+    msg.k = k.ravel()
+    msg.r = np.eye(3).ravel()
+    msg.p = np.hstack([k, np.zeros((3, 1))]).ravel()
+    return msg
+
+
+def polygon_to_msg(poly: np.ndarray) -> Polygon:
+    """Convert an ``(N, 2)`` polygon in metres to ``geometry_msgs/Polygon`` (z = 0)."""
+    pts = np.asarray(poly, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f'expected an (N, 2) polygon, got shape {pts.shape}')
+    return Polygon(points=[Point32(x=float(x), y=float(y), z=0.0) for x, y in pts])
+
+
+def msg_to_polygon(msg: Polygon) -> np.ndarray:
+    """Convert ``geometry_msgs/Polygon`` to an ``(N, 2)`` float64 array in metres (z dropped)."""
+    return np.array([(p.x, p.y) for p in msg.points], dtype=float).reshape(-1, 2)
+
+
+def points_to_msgs(points: np.ndarray) -> list[Point]:
+    """Convert ``(M, 2)`` planar points in metres to ``geometry_msgs/Point`` (z = 0)."""
+    return [Point(x=float(x), y=float(y), z=0.0) for x, y in np.asarray(points, dtype=float)]
+
+
+def msgs_to_points(msgs: list[Point]) -> np.ndarray:
+    """Convert ``geometry_msgs/Point`` messages to an ``(M, 2)`` array in metres (z dropped)."""
+    return np.array([(p.x, p.y) for p in msgs], dtype=float).reshape(-1, 2)
+
+
+def all_finite(*values: float) -> bool:
+    """Return True when every value is a finite number (no NaN or inf)."""
+    return all(math.isfinite(v) for v in values)

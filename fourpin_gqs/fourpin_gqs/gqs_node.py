@@ -1,0 +1,179 @@
+"""gqs_node: grasp quality (/gqs) and synthetic planning (/plan_grasp) services.
+
+A thin ROS wrapper around ``fourpin.gqs.GraspScorer`` and ``fourpin.planner.plan``. The
+object of a request is a named shape, a polygon, or the cross-section recovered from the
+latest ``/camera/image_raw``; scorers and plans are cached per polygon so that a repeated
+query is a lookup. Invalid requests answer ``success: false`` with the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import traceback
+from collections import OrderedDict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rclpy
+from fourpin import polygon as fp_polygon
+from fourpin import shapes
+from fourpin.gqs import GraspScorer
+from fourpin.gripper import GripperParams
+from fourpin.planner import plan
+from fourpin.vision.camera import CameraModel
+from fourpin.vision.contour import polygon_from_image
+from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image
+
+from fourpin_gqs.conversions import (all_finite, grasp_to_msg, msg_to_image, msg_to_polygon,
+                                     points_to_msgs)
+
+
+class LruCache:
+    """A small least-recently-used mapping from keys to lazily built values."""
+
+    def __init__(self, size: int) -> None:
+        """Keep at most ``size`` entries."""
+        self.size = size
+        self._items: OrderedDict[str, Any] = OrderedDict()
+
+    def get(self, key: str, build: Callable[[], Any]) -> Any:
+        """Return the value of ``key``, building (and caching) it on a miss."""
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        value = build()
+        self._items[key] = value
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return value
+
+    def __len__(self) -> int:
+        """Return the number of cached entries."""
+        return len(self._items)
+
+
+def polygon_key(poly: np.ndarray) -> str:
+    """Hash a polygon's vertices (rounded to 0.1 um) into a cache key."""
+    return hashlib.sha1(np.round(poly, 7).astype(np.float64).tobytes()).hexdigest()
+
+
+class GqsNode(Node):
+    """Serves /gqs (EvaluateGrasp) and /plan_grasp (PlanGrasp) with per-object caches."""
+
+    def __init__(self) -> None:
+        """Declare parameters, the camera subscription and the two services."""
+        super().__init__('gqs_node')
+        self.declare_parameter(
+            'cache_size', 64, ParameterDescriptor(
+                description='Objects whose scorer and plan are kept in memory (LRU).',
+                integer_range=[IntegerRange(from_value=1, to_value=4096, step=1)]))
+        size = self.get_parameter('cache_size').value
+        self._scorers = LruCache(size)
+        self._plans = LruCache(size)
+        self._camera = CameraModel.from_config()
+        self._image: Image | None = None
+        self._camera_poly: tuple[bytes, np.ndarray] | None = None
+        self.create_subscription(Image, '/camera/image_raw', self._on_image,
+                                 qos_profile_sensor_data)
+        self.create_service(EvaluateGrasp, '/gqs', self._on_gqs)
+        self.create_service(PlanGrasp, '/plan_grasp', self._on_plan)
+        self.get_logger().info('serving /gqs and /plan_grasp')
+
+    def _on_image(self, msg: Image) -> None:
+        self._image = msg
+
+    def _object(self, shape: str, poly_msg: Any, use_camera: bool) -> tuple[str, np.ndarray]:
+        """Resolve a request's object to (cache key, validated polygon); ValueError if bad."""
+        given = [name for name, on in (('shape', bool(shape)),
+                                       ('polygon', len(poly_msg.points) > 0),
+                                       ('use_camera', use_camera)) if on]
+        if len(given) != 1:
+            raise ValueError('give exactly one of shape, polygon (non-empty) or use_camera; '
+                             f"got {', '.join(given) if given else 'none'}")
+        if shape:
+            poly = shapes.get(shape)
+        elif use_camera:
+            poly = self._camera_polygon()
+        else:
+            poly = fp_polygon.as_polygon(msg_to_polygon(poly_msg))
+        return polygon_key(poly), poly
+
+    def _camera_polygon(self) -> np.ndarray:
+        """Cross-section in the camera's {G} from the latest image (cached per frame)."""
+        if self._image is None:
+            raise ValueError('no camera image received yet on /camera/image_raw')
+        rgb = msg_to_image(self._image)
+        digest = hashlib.sha1(rgb.tobytes()).digest()
+        if self._camera_poly is None or self._camera_poly[0] != digest:
+            self._camera_poly = (digest, polygon_from_image(rgb, self._camera))
+        return self._camera_poly[1]
+
+    def _scorer(self, key: str, poly: np.ndarray) -> GraspScorer:
+        return self._scorers.get(key, lambda: GraspScorer(poly))
+
+    def _on_gqs(self, req: EvaluateGrasp.Request,
+                res: EvaluateGrasp.Response) -> EvaluateGrasp.Response:
+        def work() -> str:
+            if not all_finite(req.x, req.y, req.gamma):
+                raise ValueError(f'object pose is not finite: x={req.x} y={req.y} '
+                                 f'gamma={req.gamma}')
+            params = GripperParams(req.p1, req.p2, req.q, req.r).validate()
+            key, poly = self._object(req.shape, req.polygon, req.use_camera)
+            ev = self._scorer(key, poly).evaluate(params, (req.x, req.y, req.gamma))
+            res.reward, res.gqs = float(ev.reward), float(ev.gqs)
+            res.form_closure = bool(ev.form_closure)
+            res.on_contour = [bool(b) for b in ev.on_contour]
+            res.distances = np.asarray(ev.distances, dtype=float)
+            res.pins = points_to_msgs(ev.pins)
+            return f'reward {res.reward:.6f}, form closure {res.form_closure}'
+        return self._serve('/gqs', work, res)
+
+    def _on_plan(self, req: PlanGrasp.Request, res: PlanGrasp.Response) -> PlanGrasp.Response:
+        def work() -> str:
+            key, poly = self._object(req.shape, req.polygon, req.use_camera)
+            t0 = time.perf_counter()
+            best = self._plans.get(key, lambda: plan(poly, self._scorer(key, poly)))
+            if best is None:
+                raise ValueError('no form-closure grasp exists within the gripper ranges')
+            res.grasp = grasp_to_msg(best)
+            return f'gqs {best.gqs:.3f} ({time.perf_counter() - t0:.3f} s)'
+        return self._serve('/plan_grasp', work, res)
+
+    def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
+        """Run a request: success + message, or success false + the reason; never raise."""
+        try:
+            res.message = work()
+            res.success = True
+        except ValueError as e:
+            res.success, res.message = False, str(e)
+            self.get_logger().warn(f'{name}: {e}')
+        except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
+            res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
+            self.get_logger().error(f'{name}: {traceback.format_exc()}')
+        return res
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run gqs_node until Ctrl-C or shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = GqsNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,99 @@
+"""Start and stop fourpin node processes (for grasp_cell and the end-to-end tests).
+
+Each node runs the executable that ``ros2 run <pkg> <exe>`` would run, in its own process
+group so that a Ctrl-C in the terminal reaches only the parent, which then stops the
+children in order: SIGINT (the nodes' clean shutdown), then SIGTERM, then SIGKILL.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ament_index_python.packages import get_package_prefix
+
+
+class NodeDied(RuntimeError):
+    """A node process exited while it was expected to run."""
+
+
+def executable(pkg: str, exe: str) -> Path:
+    """Return the path of ``exe`` of package ``pkg`` (as ``ros2 run`` finds it)."""
+    path = Path(get_package_prefix(pkg)) / 'lib' / pkg / exe
+    if not path.is_file():
+        raise FileNotFoundError(f'executable {exe} of {pkg} not found at {path} '
+                                '(run colcon build)')
+    return path
+
+
+@dataclass
+class Child:
+    """One node process and the file its output goes to."""
+
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+    def tail(self, lines: int = 20) -> str:
+        """Return the last lines of the process's output."""
+        try:
+            return '\n'.join(self.log.read_text(errors='replace').splitlines()[-lines:])
+        except OSError:
+            return ''
+
+
+class Processes:
+    """A set of node processes started together and stopped together."""
+
+    def __init__(self, log_dir: Path, env: dict[str, str] | None = None) -> None:
+        """Write each node's output to ``log_dir/<exe>.log``; run with ``env`` (default: ours)."""
+        self.log_dir = Path(log_dir)
+        self.env = env
+        self.children: list[Child] = []
+
+    def start(self, pkg: str, exe: str, ros_args: list[str] | None = None) -> Child:
+        """Start ``exe`` of ``pkg`` with optional ``--ros-args`` (e.g. ``['-p', 'a:=1']``)."""
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        cmd = [str(executable(pkg, exe))]
+        if ros_args:
+            cmd += ['--ros-args', *ros_args]
+        log = self.log_dir / f'{exe}.log'
+        with log.open('w') as out:
+            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, env=self.env,
+                                    start_new_session=True)
+        child = Child(exe, proc, log)
+        self.children.append(child)
+        return child
+
+    def check(self) -> None:
+        """Raise NodeDied naming the first node process that has exited, with its output."""
+        for c in self.children:
+            rc = c.proc.poll()
+            if rc is not None:
+                raise NodeDied(f'{c.name} exited with code {rc}; last output '
+                               f'({c.log}):\n{c.tail()}')
+
+    def stop(self, timeout: float = 5.0) -> dict[str, int | None]:
+        """Stop every node (SIGINT, SIGTERM, SIGKILL in turn); return their exit codes."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0),
+                          (signal.SIGKILL, 2.0)):
+            alive = [c for c in self.children if c.proc.poll() is None]
+            if not alive:
+                break
+            for c in alive:
+                try:
+                    os.killpg(c.proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for c in alive:
+                try:
+                    c.proc.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        return {c.name: c.proc.poll() for c in self.children}

@@ -1,0 +1,183 @@
+"""End-to-end tests of gqs_node: a real process, real DDS, service calls from this test.
+
+The node runs on a private ROS domain (``ROS_DOMAIN_ID`` + 1) with discovery on loopback;
+every wait is bounded and the node is always stopped.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+import rclpy
+import shapely
+from fourpin import gripper, shapes
+from fourpin import polygon as fp_polygon
+from fourpin_gqs.conversions import polygon_to_msg
+from fourpin_gqs.processes import Processes
+from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 1) % 232
+
+
+class Graph:
+    """The test's client node, its executor and the node processes under test."""
+
+    def __init__(self, procs, node, executor):
+        """Bundle the processes, the client node and its executor."""
+        self.procs, self.node, self.executor = procs, node, executor
+        self._clients = {}
+
+    def call(self, srv_type, name, request, timeout=60.0):
+        """Call a service and return its response; fail the test after ``timeout`` s."""
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
+        future = cli.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        self.procs.check()
+        assert future.done(), f'{name} did not answer within {timeout} s'
+        return future.result()
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory):
+    """Run gqs_node for the module's tests; stop it afterwards whatever happened."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    procs = Processes(tmp_path_factory.mktemp('gqs_node'), env)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    node = rclpy.create_node('test_gqs_node', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        procs.start('fourpin_gqs', 'gqs_node')
+        yield Graph(procs, node, executor)
+    finally:
+        procs.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def evaluate(graph, grasp, **fields):
+    """Score ``grasp`` (a fourpin_msgs/Grasp) with some request fields replaced."""
+    req = EvaluateGrasp.Request(p1=grasp.p1, p2=grasp.p2, q=grasp.q, r=grasp.r,
+                                x=grasp.x, y=grasp.y, gamma=grasp.gamma)
+    for k, v in fields.items():
+        setattr(req, k, v)
+    return graph.call(EvaluateGrasp, '/gqs', req)
+
+
+@pytest.fixture(scope='module')
+def planned(graph):
+    """The planner's grasp of shape H, through /plan_grasp."""
+    res = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(shape='H'), timeout=120.0)
+    assert res.success, res.message
+    return res.grasp
+
+
+def test_planned_grasp_is_form_closure(graph, planned):
+    """/gqs on the planned grasp: all pins on the contour, form closure, reward > 1."""
+    assert planned.form_closure
+    res = evaluate(graph, planned, shape='H')
+    assert res.success, res.message
+    assert res.form_closure
+    assert all(res.on_contour)
+    assert res.reward > 1.0
+    assert np.allclose(res.distances, 0.0, atol=1e-4)
+
+
+def test_polygon_request_matches_named_shape(graph, planned):
+    """The same object sent as a polygon scores (almost) the same as by its name."""
+    by_name = evaluate(graph, planned, shape='H')
+    by_poly = evaluate(graph, planned, polygon=polygon_to_msg(shapes.get('H')))
+    assert by_poly.success, by_poly.message
+    assert by_poly.form_closure == by_name.form_closure
+    assert by_poly.reward == pytest.approx(by_name.reward, rel=1e-3, abs=1e-4)
+
+
+def _move_one_pin(grasp, pin, dx_pin):
+    """Params and pose that move pin ``pin`` by ``dx_pin`` along x_G, the others fixed.
+
+    Pin x-coordinates relative to the object are linear in (p1, p2, r, object x):
+    f1 = r/2 - p1/2 - x, f2 = r/2 + p1/2 - x, f3 = -r/2 - p2/2 - x, f4 = -r/2 + p2/2 - x.
+    """
+    m = np.array([[-.5, 0, .5, -1], [.5, 0, .5, -1], [0, -.5, -.5, -1], [0, .5, -.5, -1]])
+    target = np.zeros(4)
+    target[pin] = dx_pin
+    dp1, dp2, dr, dx = np.linalg.solve(m, target)
+    return dict(p1=grasp.p1 + dp1, p2=grasp.p2 + dp2, r=grasp.r + dr, x=grasp.x + dx)
+
+
+def test_pin_moved_2mm_off_costs_its_distance(graph, planned):
+    """A pin moved 2 mm away from the contour: reward = -(its distance) ~ -0.002."""
+    spec = gripper.default_spec()
+    poly = shapes.get('H')
+    boundary = shapely.Polygon(poly).exterior
+    best = None
+    for pin in range(4):
+        for step in (0.002, -0.002):
+            f = _move_one_pin(planned, pin, step)
+            params = np.array([f['p1'], f['p2'], planned.q, f['r']])
+            pins_g = gripper.pins_from_params(params)
+            pins_o = fp_polygon.inverse_transform_points(pins_g, f['x'], planned.y,
+                                                         planned.gamma)
+            centre = shapely.Point(pins_o[pin])
+            if shapely.Polygon(poly).contains(centre):
+                continue
+            gap = boundary.distance(centre) - spec.pin_radius
+            in_range = all(lo <= f[k] <= hi for k, (lo, hi) in spec.ranges.items() if k in f)
+            if in_range and (best is None or gap > best[0]):
+                best = (gap, f)
+    assert best is not None and best[0] > 0.0015, 'no pin can be moved off along x_G'
+    gap, f = best
+    res = evaluate(graph, planned, shape='H', **f)
+    assert res.success, res.message
+    assert not res.form_closure
+    assert res.reward == pytest.approx(-gap, abs=5e-5)
+    assert res.reward == pytest.approx(-0.002, abs=3e-4)
+
+
+@pytest.mark.parametrize('fields, reason', [
+    ({'shape': 'H', 'x': math.nan}, 'not finite'),
+    ({'shape': 'H', 'p1': 0.5}, 'p1'),
+    ({'shape': 'H', 'q': -0.01}, 'q'),
+    ({'shape': 'blob'}, 'blob'),
+    ({}, 'exactly one'),
+    ({'shape': 'H', 'use_camera': True}, 'exactly one'),
+    ({'use_camera': True}, 'camera'),
+])
+def test_bad_requests_get_clear_errors(graph, planned, fields, reason):
+    """Malformed requests answer success false with the reason; the node keeps serving."""
+    res = evaluate(graph, planned, **fields)
+    assert not res.success
+    assert reason in res.message
+    ok = evaluate(graph, planned, shape='H')
+    assert ok.success, ok.message
+
+
+@pytest.mark.parametrize('points', [
+    [(0.0, 0.0), (0.01, 0.0)],
+    [(0.0, 0.0), (0.02, 0.02), (0.02, 0.0), (0.0, 0.02)],
+    [(0.0, 0.0), (math.nan, 0.0), (0.0, 0.01)],
+])
+def test_bad_polygons_get_clear_errors(graph, planned, points):
+    """Degenerate, self-intersecting and NaN polygons are refused by both services."""
+    poly = polygon_to_msg(np.array(points, dtype=float))
+    res = evaluate(graph, planned, polygon=poly)
+    assert not res.success and 'polygon' in res.message
+    plan_res = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(polygon=poly))
+    assert not plan_res.success and 'polygon' in plan_res.message
+    assert evaluate(graph, planned, shape='H').success
+
+
+def test_plan_is_cached_and_repeatable(graph, planned):
+    """A repeated /plan_grasp for the same object answers the same grasp."""
+    again = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(shape='H'))
+    assert again.success
+    assert (again.grasp.p1, again.grasp.q, again.grasp.gamma) == \
+        (planned.p1, planned.q, planned.gamma)

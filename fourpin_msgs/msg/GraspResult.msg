@@ -1,0 +1,12 @@
+# Outcome of one executed grasp in the cell (topic /grasp_result).
+
+std_msgs/Header header         # stamp: when the trial ended; frame_id: world frame
+string object_name             # name of the grasped object (shape name or random id)
+string method                  # "policy" (VAE+PPO) or "planner" (synthetic planner)
+fourpin_msgs/Grasp grasp       # the grasp that was executed (frames as in Grasp.msg)
+bool held                      # true when the object stayed in the gripper after lifting
+bool held_under_disturbance    # true when it also stayed under the disturbance force
+float64 disturbance_n          # N, magnitude of the applied disturbance; 0 when none
+float64 planning_time_s        # s, time taken to choose the grasp
+bool success                   # true when the trial ran to the end (not: object held)
+string message                 # human-readable status or error

@@ -1,0 +1,189 @@
+"""grasp_cell: the whole grasping cell without launch files.
+
+Starts sim_node, gqs_node and grasp_node as separate processes (the executables that
+``ros2 run`` would start), waits until their services are available, runs N grasps per
+object through the graph (/sim/spawn_object, then /fourpin/execute_grasp) and prints a
+results table: object, held, held under the disturbance (5 N by default), planning time.
+Ctrl-C, or any node dying, shuts the cell down cleanly and says which node it was.
+
+Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...] [--trials N]
+[--method policy|planner] [--disturbance 5.0] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from fourpin import shapes
+from fourpin_gqs.processes import NodeDied, Processes
+from fourpin_msgs.srv import Disturb, EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+# (package, executable) of the cell's nodes, in start order.
+NODES = (('fourpin_sim', 'sim_node'), ('fourpin_gqs', 'gqs_node'),
+         ('fourpin_policy', 'grasp_node'))
+# Services that must be available before the cell is ready.
+SERVICES = ((SpawnObject, '/sim/spawn_object'), (Disturb, '/sim/disturb'),
+            (EvaluateGrasp, '/gqs'), (PlanGrasp, '/plan_grasp'),
+            (ExecuteGrasp, '/fourpin/execute_grasp'))
+
+
+class CellClient(Node):
+    """The cell's client side: waits for the graph and runs grasp trials through it."""
+
+    def __init__(self, procs: Processes) -> None:
+        """Create clients for the cell's services."""
+        super().__init__('grasp_cell')
+        self._procs = procs
+        self._clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
+
+    def wait_ready(self, timeout: float) -> None:
+        """Block until every service is available; TimeoutError naming the missing ones."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self._procs.check()
+            missing = [n for n, c in self._clients.items() if not c.service_is_ready()]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"services not available after {timeout:.0f} s: "
+                                   f"{', '.join(missing)}")
+            rclpy.spin_once(self, timeout_sec=0.2)
+
+    def call(self, name: str, request: Any, timeout: float) -> Any:
+        """Call a service, watching the node processes; TimeoutError after ``timeout`` s."""
+        future = self._clients[name].call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            self._procs.check()
+            if time.monotonic() > deadline:
+                self._clients[name].remove_pending_request(future)
+                raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
+            rclpy.spin_once(self, timeout_sec=0.1)
+        return future.result()
+
+    def trial(self, shape: str, seed: int, method: str, disturbance: float,
+              timeout: float) -> dict[str, Any]:
+        """Spawn ``shape`` at a seeded random pose and run one grasp; return a table row."""
+        spawn = self.call('/sim/spawn_object',
+                          SpawnObject.Request(shape=shape, seed=seed, random_pose=True), timeout)
+        if not spawn.success:
+            return {'object': shape, 'seed': seed, 'ok': False, 'held': False,
+                    'held_disturbed': False, 'planning_time_s': float('nan'),
+                    'message': f'spawn failed: {spawn.message}'}
+        res = self.call('/fourpin/execute_grasp',
+                        ExecuteGrasp.Request(method=method, disturb=disturbance > 0,
+                                             disturbance_n=disturbance), timeout)
+        r = res.result
+        return {'object': spawn.object_name, 'seed': seed, 'ok': bool(res.success),
+                'held': bool(r.held), 'held_disturbed': bool(r.held_under_disturbance),
+                'planning_time_s': float(r.planning_time_s), 'message': res.message}
+
+
+def format_table(rows: list[dict[str, Any]], disturbance: float) -> str:
+    """Render trial rows as a plain-text table with a success-rate footer."""
+    col = f'held {disturbance:g} N'
+    lines = [f"{'object':<10} {'seed':>4} {'held':>5} {col:>9} {'plan ms':>8}  message",
+             '-' * 64]
+    for r in rows:
+        lines.append(f"{r['object']:<10} {r['seed']:>4} {_yes(r['held']):>5} "
+                     f"{_yes(r['held_disturbed']):>9} {1e3 * r['planning_time_s']:>8.1f}  "
+                     f"{r['message'][:60]}")
+    n = max(len(rows), 1)
+    held = sum(r['held'] for r in rows)
+    held_d = sum(r['held_disturbed'] for r in rows)
+    lines.append('-' * 64)
+    lines.append(f"{'success':<15} {held / n:>5.0%} {held_d / n:>9.0%}")
+    return '\n'.join(lines)
+
+
+def _yes(b: bool) -> str:
+    return 'yes' if b else 'no'
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """Parse the cell's command line (ROS arguments removed)."""
+    p = argparse.ArgumentParser(prog='grasp_cell', description=__doc__.split('\n\n')[0])
+    p.add_argument('--objects', default=','.join(shapes.NAMES),
+                   help='comma-separated shape names (default: the paper\'s 8 shapes)')
+    p.add_argument('--trials', type=int, default=1, help='grasps per object (default 1)')
+    p.add_argument('--method', choices=('policy', 'planner'), default='policy',
+                   help='grasp choice: the VAE+PPO policy or the synthetic planner')
+    p.add_argument('--disturbance', type=float, default=5.0,
+                   help='disturbance force in N after lifting (0: none; default 5)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the first object pose')
+    p.add_argument('--ready-timeout', type=float, default=60.0,
+                   help='s to wait for the nodes to come up')
+    p.add_argument('--trial-timeout', type=float, default=120.0, help='s per service call')
+    p.add_argument('--log-dir', type=Path, default=None,
+                   help='folder for the nodes\' output (default: a temporary folder)')
+    p.add_argument('--json', action='store_true', help='print the rows as JSON instead')
+    args = p.parse_args(argv)
+    if args.trials < 1:
+        p.error('--trials must be >= 1')
+    if not 0.0 <= args.disturbance <= 100.0:
+        p.error('--disturbance must be in [0, 100] N')
+    for name in args.objects.split(','):
+        if name not in shapes.NAMES:
+            p.error(f"unknown object '{name}'; choose from {', '.join(shapes.NAMES)}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the cell; exit code 0 when every trial ran, 1 on a failure, 130 on Ctrl-C."""
+    args_all = rclpy.utilities.remove_ros_args(sys.argv if argv is None else argv)
+    args = parse_args(args_all[1:])
+    log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix='fourpin_cell_'))
+    procs = Processes(log_dir)
+    rclpy.init()
+    client = None
+    rc = 0
+    rows: list[dict[str, Any]] = []
+    try:
+        for pkg, exe in NODES:
+            procs.start(pkg, exe, ['-p', f'method:={args.method}'] if exe == 'grasp_node'
+                        else None)
+        client = CellClient(procs)
+        print(f'[grasp_cell] starting nodes (logs in {log_dir}) ...', file=sys.stderr)
+        client.wait_ready(args.ready_timeout)
+        print('[grasp_cell] ready', file=sys.stderr)
+        seed = args.seed
+        for name in args.objects.split(','):
+            for _ in range(args.trials):
+                rows.append(client.trial(name, seed, args.method, args.disturbance,
+                                         args.trial_timeout))
+                r = rows[-1]
+                print(f"[grasp_cell] {r['object']}: held={r['held']} "
+                      f"held_disturbed={r['held_disturbed']}", file=sys.stderr)
+                seed += 1
+        rc = 0 if all(r['ok'] for r in rows) else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print('[grasp_cell] interrupted: shutting down', file=sys.stderr)
+        rc = 130
+    except (NodeDied, TimeoutError, FileNotFoundError) as e:
+        print(f'[grasp_cell] stopping: {e}', file=sys.stderr)
+        rc = 1
+    finally:
+        procs.stop()
+        if client is not None:
+            client.destroy_node()
+        rclpy.try_shutdown()
+    if rows:
+        if args.json:
+            print(json.dumps({'method': args.method, 'disturbance_n': args.disturbance,
+                              'trials': rows}))
+        else:
+            print(format_table(rows, args.disturbance))
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())

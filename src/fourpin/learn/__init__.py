@@ -1,0 +1,1 @@
+"""Learning pipeline: dataset of top views, convolutional VAE, grasp env, PPO, inference."""

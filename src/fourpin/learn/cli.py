@@ -1,0 +1,125 @@
+"""``fourpin dataset | train-vae | train-policy | evaluate-policy`` sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fourpin import config
+
+
+def load_config(path: str | None) -> dict[str, Any]:
+    """The learning config: ``path`` if given, else config/learn.yaml."""
+    if path is None:
+        return config.load("learn")
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config file not found: {p}")
+    return yaml.safe_load(p.read_text())
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from fourpin.learn.dataset import generate
+
+    cfg = load_config(args.config)
+    if args.n_images is not None:
+        cfg["dataset"]["n_images"] = args.n_images
+    t0 = time.monotonic()
+    path = generate(cfg, overwrite=args.overwrite)
+    print(json.dumps({"path": str(path), "n_images": cfg["dataset"]["n_images"],
+                      "wall_s": time.monotonic() - t0}))
+    return 0
+
+
+def _train_vae(args: argparse.Namespace) -> int:
+    from fourpin.learn import vae
+    from fourpin.learn.dataset import Dataset, resolve
+
+    cfg = load_config(args.config)
+    if args.epochs is not None:
+        cfg["vae"]["epochs"] = args.epochs
+    meta = vae.train(cfg)
+    model, _ = vae.load(resolve(cfg["vae"]["path"]))
+    png = resolve(cfg["vae"]["path"]).with_suffix(".png")
+    ds = Dataset.open(cfg["dataset"]["path"])
+    vae.reconstruction_png(model, ds.images[-8:], png)
+    print(json.dumps({"path": str(resolve(cfg["vae"]["path"])), "val_mse": meta["val_mse"],
+                      "wall_s": meta["wall_s"], "reconstructions": str(png)}))
+    return 0
+
+
+def _train_policy(args: argparse.Namespace) -> int:
+    from fourpin.learn.dataset import resolve
+    from fourpin.learn.policy import write_sidecar
+    from fourpin.learn.train import plot_curve, train
+
+    cfg = load_config(args.config)
+    model = train(cfg, args.episodes)
+    out = resolve(cfg["ppo"]["out"])
+    write_sidecar(out, cfg)
+    run_dir = resolve(cfg["ppo"]["run_dir"])
+    png = out.with_name(out.stem + "_curve.png")
+    plot_curve(run_dir / "progress.csv", png)
+    print(json.dumps({"path": str(out), "episodes": int(model.num_timesteps),
+                      "wall_s": float(getattr(model, "wall_s", 0.0)), "curve": str(png)}))
+    return 0
+
+
+def _evaluate_policy(args: argparse.Namespace) -> int:
+    from fourpin.learn.evaluate import evaluate
+    from fourpin.learn.policy import GraspPolicy
+
+    cfg = load_config(args.config)
+    policy = GraspPolicy.load(args.policy, cfg)
+    res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json)
+    print(json.dumps(res if args.json else res, indent=None if args.json else 1))
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the learning sub-commands to the ``fourpin`` argument parser."""
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--config", help="learning config YAML (default config/learn.yaml)")
+
+    p = subparsers.add_parser("dataset", help="render the top-view image dataset")
+    common(p)
+    p.add_argument("--n-images", type=int, help="override dataset.n_images")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.set_defaults(func=_dataset)
+
+    p = subparsers.add_parser("train-vae", help="train the VAE (resumes from its checkpoint)")
+    common(p)
+    p.add_argument("--epochs", type=int, help="override vae.epochs")
+    p.set_defaults(func=_train_vae)
+
+    p = subparsers.add_parser("train-policy", help="train PPO (resumes from its checkpoint)")
+    common(p)
+    p.add_argument("--episodes", type=int, help="override ppo.total_episodes")
+    p.set_defaults(func=_train_policy)
+
+    p = subparsers.add_parser("evaluate-policy",
+                              help="analytic success of the policy on held-out objects")
+    common(p)
+    p.add_argument("--policy", help="policy zip (default ppo.out)")
+    p.add_argument("--objects", type=int, default=100, help="held-out objects (default 100)")
+    p.add_argument("--poses", type=int, help="view poses per object (default from config)")
+    p.add_argument("--json", action="store_true", help="print one JSON object only")
+    p.set_defaults(func=_evaluate_policy)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the learning sub-commands alone (``python -m fourpin.learn.cli``)."""
+    parser = argparse.ArgumentParser(prog="fourpin")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Top-view images of random objects at random poses from the in-hand camera (Sec. 4.3).
+
+Layout on disk (``dataset.path`` of config/learn.yaml, under the git-ignored ``data/``):
+``<path>`` is a uint8 ``.npy`` of shape (N, S, S, 3) written as a memmap (the paper's
+120,000 x 256 x 256 x 3 never has to fit in memory) and ``<path>.meta.npz`` holds, per
+image, ``object_ids`` (index into ``random_objects.training_set``) and ``view_poses``
+(x, y, gamma) of the object in the view frame {V} (m, rad). The meta file is written
+last, so a dataset without it is incomplete.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from fourpin import config
+from fourpin import polygon as P
+
+Renderer = Callable[[np.ndarray, np.ndarray], np.ndarray]
+RENDERERS = ("model", "pybullet")
+
+
+def resolve(path: str | Path) -> Path:
+    """Resolve a config path relative to the repository root."""
+    p = Path(path)
+    return p if p.is_absolute() else config.repo_root() / p
+
+
+def make_renderer(name: str, image_size: int) -> Renderer:
+    """Return ``render(poly, view_pose) -> uint8 (S, S, 3)`` for the named camera.
+
+    ``model``: the reference rasteriser ``CameraModel.render_polygon`` (camera.yaml
+    intrinsics); ``pybullet``: the sim cell's in-hand camera. Images are rendered at the
+    camera's resolution and area-resized to ``image_size`` px.
+    """
+    if name not in RENDERERS:
+        raise ValueError(f"unknown renderer '{name}', expected one of {RENDERERS}")
+    from fourpin.vision.camera import CameraModel
+
+    camera = CameraModel.from_config()
+    if name == "model":
+        def raw(poly: np.ndarray, pose: np.ndarray) -> np.ndarray:
+            return camera.render_polygon(P.transform(poly, *pose))
+    else:
+        from fourpin.sim.camera import TopViewRenderer
+
+        raw = TopViewRenderer(camera)
+
+    def render(poly: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        img = raw(poly, np.asarray(pose, dtype=float))
+        if img.shape[:2] != (image_size, image_size):
+            img = cv2.resize(img, (image_size, image_size), interpolation=cv2.INTER_AREA)
+        return np.ascontiguousarray(img, dtype=np.uint8)
+
+    return render
+
+
+def sample_view_poses(polys: list[np.ndarray], ids: np.ndarray, view_cfg: dict[str, Any],
+                      rng: np.random.Generator) -> np.ndarray:
+    """Random object poses (x, y, gamma) in {V}: area centroid within +-xy_jitter m of the axis."""
+    n = len(ids)
+    g_lo, g_hi = view_cfg["gamma"]
+    gamma = rng.uniform(g_lo, g_hi, n)
+    jit = float(view_cfg["xy_jitter"])
+    c_view = rng.uniform(-jit, jit, (n, 2))
+    c_obj = np.array([P.centroid(polys[i]) for i in ids])
+    return np.column_stack([c_view - P.rotate(c_obj, gamma), gamma])
+
+
+@dataclass
+class Dataset:
+    """Images (memmap or array) with their object ids and view poses."""
+
+    images: np.ndarray
+    object_ids: np.ndarray
+    view_poses: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.object_ids)
+
+    @classmethod
+    def open(cls, path: str | Path) -> Dataset:
+        """Open a dataset written by :func:`generate` (images memory-mapped, read-only)."""
+        path = resolve(path)
+        meta_path = Path(str(path) + ".meta.npz")
+        if not meta_path.is_file():
+            raise FileNotFoundError(f"no complete dataset at {path} (missing {meta_path.name}); "
+                                    "run `fourpin dataset`")
+        with np.load(meta_path) as m:
+            meta = {k: m[k] for k in m.files}
+        images = np.load(path, mmap_mode="r")
+        return cls(images, meta.pop("object_ids"), meta.pop("view_poses"), meta)
+
+
+def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True) -> Path:
+    """Render the dataset described by ``cfg`` (config/learn.yaml layout); return its path."""
+    from fourpin.random_objects import training_set
+
+    d = cfg["dataset"]
+    path = resolve(d["path"])
+    meta_path = Path(str(path) + ".meta.npz")
+    if meta_path.is_file() and not overwrite:
+        raise FileExistsError(f"dataset {path} exists (use --overwrite)")
+    n, size = int(d["n_images"]), int(d["image_size"])
+    if n < 1:
+        raise ValueError(f"dataset.n_images must be positive, got {n}")
+    polys = training_set(int(d["n_objects"]))
+    rng = np.random.default_rng(int(d["seed"]))
+    ids = rng.permutation(np.arange(n) % len(polys))
+    poses = sample_view_poses(polys, ids, cfg["view"], rng)
+    render = make_renderer(d["renderer"], size)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta_path.unlink(missing_ok=True)
+    images = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
+    for i in tqdm(range(n), desc="render", unit="img", disable=not progress):
+        images[i] = render(polys[ids[i]], poses[i])
+    images.flush()
+    del images
+    tmp = Path(str(meta_path) + ".tmp.npz")
+    np.savez(tmp, object_ids=ids, view_poses=poses, image_size=size,
+             n_objects=len(polys), seed=int(d["seed"]), renderer=str(d["renderer"]))
+    tmp.replace(meta_path)
+    return path

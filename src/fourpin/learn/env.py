@@ -1,0 +1,119 @@
+"""Gymnasium env of one grasp per episode, and the frozen-encoder observation wrapper.
+
+``GraspEnv`` observes the in-hand camera's top view (uint8 image) of an object drawn from
+a pool of pre-rendered (image, object, view pose) samples and takes the normalised grasp
+action of :mod:`fourpin.learn.action`; the reward is Eq. 5 of the executed grasp. Every
+episode is one step (``terminated=True``). ``LatentObservation`` replaces the image by the
+frozen VAE encoder's posterior mean, the paper's observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from fourpin.gripper import GripperSpec, default_spec
+from fourpin.learn.action import ActionScale, execute
+from fourpin.learn.vae import Encoder
+
+
+class Pool:
+    """Pre-rendered samples (image, object id, view pose) plus lazily cached GraspScorers."""
+
+    def __init__(self, images: np.ndarray, object_ids: np.ndarray, view_poses: np.ndarray,
+                 polygons: list[np.ndarray]) -> None:
+        if not len(images) == len(object_ids) == len(view_poses) > 0:
+            raise ValueError("pool needs equally many (>0) images, object ids and view poses")
+        if int(np.max(object_ids)) >= len(polygons):
+            raise ValueError(f"object id {int(np.max(object_ids))} has no polygon "
+                             f"({len(polygons)} given)")
+        self.images, self.object_ids, self.view_poses = images, object_ids, view_poses
+        self.polygons = polygons
+        self._scorers: dict[int, Any] = {}
+
+    def __len__(self) -> int:
+        return len(self.object_ids)
+
+    @classmethod
+    def from_dataset(cls, path: str, max_objects: int | None = None) -> Pool:
+        """Pool of a dataset's samples whose object id is below ``max_objects`` (all if None)."""
+        from fourpin.learn.dataset import Dataset
+        from fourpin.random_objects import training_set
+
+        ds = Dataset.open(path)
+        n_obj = int(ds.meta["n_objects"])
+        if max_objects is not None and max_objects < n_obj:
+            keep = np.flatnonzero(ds.object_ids < max_objects)
+            n_obj = max_objects
+            return cls(ds.images[keep], ds.object_ids[keep], ds.view_poses[keep],
+                       training_set(n_obj))
+        return cls(ds.images, ds.object_ids, ds.view_poses, training_set(n_obj))
+
+    def scorer(self, object_id: int) -> Any:
+        """The object's ``GraspScorer`` (built on first use, then cached)."""
+        s = self._scorers.get(object_id)
+        if s is None:
+            from fourpin.gqs import GraspScorer
+
+            s = self._scorers[object_id] = GraspScorer(self.polygons[object_id])
+        return s
+
+
+class GraspEnv(gym.Env):
+    """One grasp per episode on a pooled top-view image; reward = Eq. 5 (see module doc).
+
+    ``info`` of a step: ``form_closure``, ``gqs``, ``collided``, ``object_id``, ``index``,
+    the executed ``params`` [p1, p2, q, r] (m) and the settled ``pose`` (x, y, gamma) in {G}.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, pool: Pool, env_cfg: dict[str, Any],
+                 spec: GripperSpec | None = None) -> None:
+        self.pool = pool
+        self.gripper = spec or default_spec()
+        self.scale = ActionScale.from_config(env_cfg, self.gripper)
+        self.collision_penalty = float(env_cfg["collision_penalty"])
+        self.observation_space = spaces.Box(0, 255, pool.images.shape[1:], np.uint8)
+        self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self.index = 0
+
+    def _obs(self) -> np.ndarray:
+        return np.array(self.pool.images[self.index], dtype=np.uint8)  # a copy, never a view
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw a pooled sample (``options={"index": i}`` picks one) and return its image."""
+        super().reset(seed=seed)
+        if options and "index" in options:
+            self.index = int(options["index"]) % len(self.pool)
+        else:
+            self.index = int(self.np_random.integers(len(self.pool)))
+        return self._obs(), {"index": self.index}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Execute the grasp on the current sample; the episode always terminates."""
+        oid = int(self.pool.object_ids[self.index])
+        out = execute(self.pool.scorer(oid), self.pool.polygons[oid],
+                      self.scale.to_physical(action), self.pool.view_poses[self.index],
+                      self.collision_penalty, self.gripper)
+        info = {"form_closure": out.form_closure, "gqs": out.gqs, "collided": out.collided,
+                "object_id": oid, "index": self.index, "params": out.params.as_array(),
+                "pose": np.array(out.pose)}
+        return self._obs(), out.reward, True, False, info
+
+
+class LatentObservation(gym.ObservationWrapper):
+    """Replace the image observation by the frozen VAE encoder's latent mean (float32)."""
+
+    def __init__(self, env: gym.Env, encoder: Encoder) -> None:
+        super().__init__(env)
+        self.encoder = encoder
+        self.observation_space = spaces.Box(-np.inf, np.inf, (encoder.latent_dim,), np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        """Encode one uint8 image to its latent."""
+        return self.encoder(observation)

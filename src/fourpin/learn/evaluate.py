@@ -1,0 +1,67 @@
+"""Analytic evaluation of the learned policy on the held-out objects.
+
+For each of the test objects (``random_objects.test_set``) and ``poses_per_object`` random
+view poses (config ``view``, ``evaluate.seed``), the camera image is rendered with the
+dataset's renderer, the policy plans from the image alone, and the grasp is executed
+analytically (:func:`fourpin.learn.action.execute`: descend, settle, close, Eq. 5) on the
+true polygon. Success = the settled grasp is a form closure (GQS > 1). The same samples
+are also scored with uniformly random actions as a baseline. Physical success (with and
+without 5 N) is measured through the sim by ``fourpin table2 --method policy``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from fourpin.learn.action import execute
+from fourpin.learn.dataset import make_renderer, sample_view_poses
+from fourpin.learn.policy import GraspPolicy
+
+
+def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
+             poses_per_object: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Return success rates, mean rewards and planning times (s) as a JSON-able dict."""
+    from fourpin.gqs import GraspScorer
+    from fourpin.random_objects import test_set
+
+    k = int(poses_per_object or cfg["evaluate"]["poses_per_object"])
+    polys = test_set(n_objects)
+    rng = np.random.default_rng(int(cfg["evaluate"]["seed"]))
+    ids = np.repeat(np.arange(len(polys)), k)
+    poses = sample_view_poses(polys, ids, cfg["view"], rng)
+    render = make_renderer(cfg["dataset"]["renderer"], policy.encoder.image_size)
+    pen = float(cfg["env"]["collision_penalty"])
+    rows: dict[str, list[float]] = {n: [] for n in (
+        "success", "reward", "collided", "plan_s", "rand_success", "rand_reward")}
+    per_object = np.zeros(len(polys))
+    scorer = None
+    for i in tqdm(range(len(ids)), desc="evaluate", unit="grasp", disable=not progress):
+        j = int(ids[i])
+        if i % k == 0:
+            scorer = GraspScorer(polys[j])
+        img = render(polys[j], poses[i])
+        t0 = time.perf_counter()
+        grasp = policy.plan(img)
+        rows["plan_s"].append(time.perf_counter() - t0)
+        out = execute(scorer, polys[j], policy.physical_action(grasp), poses[i], pen)
+        rows["success"].append(out.form_closure)
+        rows["reward"].append(out.reward)
+        rows["collided"].append(out.collided)
+        per_object[j] += out.form_closure / k
+        rand = policy.scale.to_physical(rng.uniform(-1, 1, 6))
+        ro = execute(scorer, polys[j], rand, poses[i], pen)
+        rows["rand_success"].append(ro.form_closure)
+        rows["rand_reward"].append(ro.reward)
+    m = {n: float(np.mean(v)) for n, v in rows.items()}
+    return {"objects": len(polys), "poses_per_object": k, "grasps": len(ids),
+            "success_rate": m["success"], "mean_reward": m["reward"],
+            "collision_rate": m["collided"],
+            "planning_time_s": m["plan_s"], "planning_time_max_s": float(np.max(rows["plan_s"])),
+            "objects_all_success": int(np.sum(per_object == 1.0)),
+            "random_policy": {"success_rate": m["rand_success"],
+                              "mean_reward": m["rand_reward"]},
+            "timestamp": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}

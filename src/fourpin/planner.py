@@ -1,0 +1,199 @@
+"""Synthetic form-closure grasp planner (the paper's baseline [12], our learning oracle).
+
+Search of the gripper space (p1, p2, r) and of each setting's constraint-region valleys:
+
+1. **Coarse sweep** over a grid of (p1, p2, r) (``config/planner.yaml``), each region on
+   a coarse (gamma, x) grid built from the object's silhouette tables. Candidates are
+   cells that are the minimum of their (2k+1)^2 window, where both pins of each palm
+   touch to within the grid's resolution (a four-contact corner), scored by a lower
+   bound of the valley depth: the lowest q on the window's boundary ring minus the
+   minimum (any escape from a window minimum crosses that ring).
+2. **Verification** of the best candidates: exact refinement of the contact
+   (:meth:`GraspScorer.refine`), all four pins on the contour, closed-form form closure.
+3. **Refinement** of the best verified grasp by a coordinate search in (p1, p2, r) with a
+   halving step, following its valley, kept only when verified and deeper.
+
+The result is the verified grasp with the deepest valley (margin against breaking), or
+None when no candidate in the ranges is a form closure. Lengths in metres, angles in rad.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import minimum_filter
+
+from fourpin import config
+from fourpin.gqs import GraspScorer
+from fourpin.gripper import GripperParams, pins_from_params
+from fourpin.polygon import inverse_transform_points
+
+
+@dataclass(frozen=True)
+class PlannedGrasp:
+    """A planned grasp: parameters, object pose (x, y, gamma) in {G}, pins (object frame)."""
+
+    params: GripperParams
+    pose: tuple[float, float, float]
+    pins: np.ndarray
+    gqs: float
+    form_closure: bool
+    planning_time_s: float
+    depth: float
+    pin_radius: float
+
+    def to_json(self) -> dict:
+        """The contract's ``fourpin plan --json`` object."""
+        x, y, g = self.pose
+        p = self.params
+        return {"p1": p.p1, "p2": p.p2, "q": p.q, "r": p.r,
+                "pose": {"x": x, "y": y, "gamma": g},
+                "pins": [[float(a), float(b)] for a, b in self.pins],
+                "pin_radius": self.pin_radius, "gqs": self.gqs,
+                "form_closure": self.form_closure, "planning_time_s": self.planning_time_s}
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A (verified or not) grasp candidate with its depth lower bound (m)."""
+
+    depth: float
+    p1: float
+    p2: float
+    r: float
+    x: float
+    gamma: float
+
+
+class _Search:
+    """One object's planning state: the scorer and the coarse-grid settings."""
+
+    def __init__(self, scorer: GraspScorer) -> None:
+        cfg = config.load("planner")["planner"]
+        self.scorer = scorer
+        self.sil = scorer.silhouette
+        self.gs, self.xs = int(cfg["coarse_gamma_stride"]), int(cfg["coarse_x_stride"])
+        self.k = int(cfg["window"])
+        self.n_cand = int(cfg["candidates"])
+        self.rounds = int(cfg["refine_rounds"])
+        self.min_depth = float(cfg["min_depth"])
+        self.dx = self.xs * self.sil.du
+        self.dg = (self.sil.gammas[1] - self.sil.gammas[0]) * self.gs
+        # both pins of a palm touch within the grid: one coarse cell of motion
+        self.touch_tol = self.dx + self.dg * self.sil.width
+        ring = np.ones((2 * self.k + 1,) * 2, dtype=bool)
+        ring[1:-1, 1:-1] = False
+        self.ring = ring
+        spec = scorer.spec
+        self.ranges = spec.ranges
+        n_p, n_r = int(cfg["p_values"]), int(cfg["r_values"])
+        self.p1s = np.linspace(*spec.ranges["p1"], n_p)
+        self.p2s = np.linspace(*spec.ranges["p2"], n_p)
+        self.rs = np.linspace(*spec.ranges["r"], n_r)
+
+    def minima(self, p1: float, p2: float, r: float) -> tuple[np.ndarray, ...]:
+        """Coarse window minima of a setting: (depth bound, x, gamma) arrays."""
+        xs, (ua, ub, lc, ld) = self.sil.pin_envelopes(p1, p2, r, self.gs, self.xs)
+        top, bottom = np.maximum(ua, ub), np.minimum(lc, ld)
+        miss = (top < -1.0) | (bottom > 1.0)
+        q = self.sil.classify(np.where(miss, np.nan, top - bottom))
+        v = np.where(np.isnan(q), -np.inf, q)
+        mode = ("wrap", "nearest")
+        is_min = (v == minimum_filter(v, size=2 * self.k + 1, mode=mode)) & np.isfinite(v)
+        touch = (np.abs(ua - ub) < self.touch_tol) & (np.abs(lc - ld) < self.touch_tol)
+        cand = is_min & touch
+        if not cand.any():
+            return np.zeros(0), np.zeros(0), np.zeros(0)
+        i, j = np.nonzero(cand)
+        ring = minimum_filter(v, footprint=self.ring, mode=mode)[i, j]
+        depth = ring - v[i, j]
+        keep = depth > 0
+        gam = self.sil.gammas[::self.gs]
+        return depth[keep], xs[j[keep]], gam[i[keep]]
+
+    def verify(self, c: _Candidate) -> _Candidate | None:
+        """Refine a candidate to exact contact; the candidate at that pose if it is a form
+        closure with all pins on the contour, else None."""
+        sc = self.scorer
+        x, g = sc.refine(c.p1, c.p2, c.r, c.x, c.gamma, hx=self.dx, hg=self.dg)
+        q, y = sc.close(c.p1, c.p2, c.r, x, g)
+        q_lo, q_hi = self.ranges["q"]
+        if not np.isfinite(q) or not q_lo <= q <= q_hi:
+            return None
+        on, _, _, fc = sc.contacts(np.array([c.p1, c.p2, q, c.r]), (x, y, g))
+        if not (on.all() and fc):
+            return None
+        return _Candidate(c.depth, c.p1, c.p2, c.r, x, g)
+
+    def coarse(self) -> list[_Candidate]:
+        """All coarse candidates over the (p1, p2, r) grid, deepest first."""
+        out = []
+        for p1 in self.p1s:
+            for p2 in self.p2s:
+                for r in self.rs:
+                    depth, x, g = self.minima(p1, p2, r)
+                    out.extend(_Candidate(float(d), float(p1), float(p2), float(r),
+                                          float(a), float(b))
+                               for d, a, b in zip(depth, x, g, strict=True))
+        out.sort(key=lambda c: -c.depth)
+        return out
+
+    def follow(self, best: _Candidate, p1: float, p2: float, r: float) -> _Candidate | None:
+        """The candidate of setting (p1, p2, r) nearest to ``best``'s valley (within 3 cells)."""
+        depth, x, g = self.minima(p1, p2, r)
+        if not len(depth):
+            return None
+        dg = np.abs(np.mod(g - best.gamma + np.pi, 2 * np.pi) - np.pi) / self.dg
+        dist = np.maximum(np.abs(x - best.x) / self.dx, dg)
+        k = int(np.argmin(dist))
+        if dist[k] > 3:
+            return None
+        return _Candidate(float(depth[k]), p1, p2, r, float(x[k]), float(g[k]))
+
+    def refine_params(self, best: _Candidate) -> _Candidate:
+        """Coordinate search in (p1, p2, r) around ``best`` with a halving step."""
+        steps = np.array([self.p1s[1] - self.p1s[0], self.p2s[1] - self.p2s[0],
+                          self.rs[1] - self.rs[0]]) / 2
+        lo = np.array([self.ranges[n][0] for n in ("p1", "p2", "r")])
+        hi = np.array([self.ranges[n][1] for n in ("p1", "p2", "r")])
+        for _ in range(self.rounds):
+            for axis in range(3):
+                for sign in (-1.0, 1.0):
+                    p = np.array([best.p1, best.p2, best.r])
+                    p[axis] = np.clip(p[axis] + sign * steps[axis], lo[axis], hi[axis])
+                    c = self.follow(best, *(float(v) for v in p))
+                    if c is None or c.depth <= best.depth:
+                        continue
+                    c = self.verify(c)
+                    if c is not None:
+                        best = c
+            steps = steps / 2
+        return best
+
+
+def plan(polygon: np.ndarray, scorer: GraspScorer | None = None) -> PlannedGrasp | None:
+    """Best form-closure grasp of a cross-section (object frame, m), or None if none exists.
+
+    ``scorer`` (a :class:`GraspScorer` of the same polygon) reuses its silhouette tables.
+    """
+    t0 = time.perf_counter()
+    scorer = scorer or GraspScorer(polygon)
+    search = _Search(scorer)
+    best = None
+    for c in search.coarse()[:search.n_cand]:
+        best = search.verify(c)
+        if best is not None:
+            break
+    if best is None or best.depth < search.min_depth:
+        return None
+    best = search.refine_params(best)
+    q, y = scorer.close(best.p1, best.p2, best.r, best.x, best.gamma)
+    params = GripperParams(best.p1, best.p2, float(q), best.r)
+    pose = (float(best.x), float(y), float(best.gamma))
+    ev = scorer.evaluate(params, pose)
+    pins = inverse_transform_points(pins_from_params(params.as_array()), *pose)
+    return PlannedGrasp(params, pose, pins, float(ev.gqs), bool(ev.form_closure),
+                        time.perf_counter() - t0, float(best.depth),
+                        float(scorer.spec.pin_radius))

@@ -1,0 +1,323 @@
+"""Object cross-sections: validation, frames and distance queries on simple polygons.
+
+A cross-section is an ``np.ndarray`` of shape (N, 2), float64, in metres, in the object
+frame, counter-clockwise and without repeated or collinear vertices once it has passed
+:func:`as_polygon`. The polygon is implicitly closed (edge ``k`` joins vertex ``k`` to
+vertex ``k + 1 mod N``).
+
+Span rule (documented in ``docs/objects.md``): an object is accepted only if some
+orientation fits the gripper's *grasp window*: its width across the palms (along y_G)
+is at most ``q_max - 2 * pin_radius`` (the open palms' pins must clear it) and its length
+along the palms (along x_G) is at most ``p_max + |r|_max`` (the farthest the outer pins
+can reach, ``+-(p_max + |r|_max) / 2`` from the centre). With the default
+``config/gripper.yaml`` the window is 0.120 m x 0.094 m.
+
+The distance queries (:func:`signed_distance`, :func:`nearest_boundary`) are vectorised
+over M points x N edges; they sit on the GQS hot path.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from fourpin.gripper import GripperSpec, default_spec
+
+# Vertices closer than this are one vertex (m); a vertex within this distance of the chord
+# of its neighbours (turning forwards) is a collinear duplicate and is dropped.
+DEDUPE_TOL = 1e-9
+# Smallest accepted area (m^2): one square micrometre.
+MIN_AREA = 1e-12
+# Orientations sampled by the span check, in addition to the hull's edge directions.
+_SPAN_ANGLES = np.linspace(0.0, np.pi, 360, endpoint=False)
+
+
+def as_polygon(vertices: Any, *, check_span: bool = True,
+               spec: GripperSpec | None = None) -> np.ndarray:
+    """Validate a cross-section and return it as an (N, 2) float64 CCW array in metres.
+
+    Repeated vertices (also a closing copy of the first), and vertices lying on the
+    straight line between their neighbours, are removed. Raises ValueError, saying what
+    is wrong and where (input vertex indices), for: a wrong shape, NaN/inf, fewer than 3
+    distinct non-collinear vertices, a spike (an edge doubling back on the previous one),
+    a self-intersection, zero area, or (``check_span``) an object larger than the
+    gripper can span (module docstring; ranges from ``spec`` or ``config/gripper.yaml``).
+    """
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise ValueError(f"polygon vertices must have shape (N, 2), got {v.shape}")
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    if bad.size:
+        raise ValueError(f"polygon vertex {bad[0]} is not finite: {v[bad[0]].tolist()}")
+    if len(v) < 3:
+        raise ValueError(f"polygon needs at least 3 vertices, got {len(v)}")
+    if np.linalg.svd(v - v.mean(axis=0), compute_uv=False)[1] <= DEDUPE_TOL:
+        raise ValueError("polygon has zero area: all its vertices lie on one line")
+    v, idx = _dedupe(v)
+    if len(v) < 3:
+        raise ValueError("polygon has fewer than 3 distinct non-collinear vertices "
+                         "(zero area)")
+    _check_simple(v, idx)
+    a = area(v)
+    if abs(a) < MIN_AREA:
+        raise ValueError(f"polygon has zero area ({abs(a):.3g} m^2)")
+    if a < 0:
+        v = v[::-1].copy()
+    if check_span:
+        _check_span(v, spec or default_spec())
+    return v
+
+
+def from_json(obj_or_path: dict | str | Path, **kwargs: Any) -> np.ndarray:
+    """Read ``{"vertices": [[x, y], ...]}`` (metres) from a dict, JSON text or a file path.
+
+    Keyword arguments go to :func:`as_polygon`. Raises ValueError for a missing or
+    malformed ``vertices`` entry, FileNotFoundError for a missing file.
+    """
+    obj: Any = obj_or_path
+    if isinstance(obj, Path) or (isinstance(obj, str) and not obj.lstrip().startswith("{")):
+        path = Path(obj)
+        if not path.is_file():
+            raise FileNotFoundError(f"polygon file not found: {path}")
+        obj = json.loads(path.read_text())
+    elif isinstance(obj, str):
+        obj = json.loads(obj)
+    if not isinstance(obj, dict) or "vertices" not in obj:
+        raise ValueError('polygon JSON must be an object {"vertices": [[x, y], ...]}')
+    try:
+        vertices = np.asarray(obj["vertices"], dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"polygon 'vertices' is not a list of [x, y] numbers: {e}") from None
+    return as_polygon(vertices, **kwargs)
+
+
+def to_json(poly: np.ndarray) -> dict[str, list[list[float]]]:
+    """Return the contract's JSON object ``{"vertices": [[x, y], ...]}`` (metres)."""
+    return {"vertices": np.asarray(poly, dtype=float).tolist()}
+
+
+def area(poly: np.ndarray) -> float:
+    """Signed area (m^2) by the shoelace formula: positive for a CCW polygon."""
+    x, y = np.asarray(poly, dtype=float).T
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def centroid(poly: np.ndarray) -> np.ndarray:
+    """Area centroid (2,) in metres of a simple polygon (either orientation)."""
+    p = np.asarray(poly, dtype=float)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    return ((p + q) * cross[:, None]).sum(axis=0) / (3.0 * cross.sum())
+
+
+def centered(poly: np.ndarray) -> np.ndarray:
+    """Translate the polygon so that its area centroid is the origin."""
+    p = np.asarray(poly, dtype=float)
+    return p - centroid(p)
+
+
+def rotate(points: np.ndarray, angle: float) -> np.ndarray:
+    """Rotate (..., 2) points about the origin by ``angle`` (rad, CCW)."""
+    return transform(points, 0.0, 0.0, angle)
+
+
+def transform(poly: np.ndarray, x: Any, y: Any, gamma: Any) -> np.ndarray:
+    """Object frame -> {G}: rotate (..., 2) points by gamma (rad), then translate by (x, y) m.
+
+    ``x``, ``y``, ``gamma`` may be scalars or arrays broadcasting against the points'
+    leading shape, e.g. gamma of shape (K, 1) with (N, 2) points gives (K, N, 2).
+    """
+    p = np.asarray(poly, dtype=float)
+    c, s = np.cos(gamma), np.sin(gamma)
+    px, py = p[..., 0], p[..., 1]
+    return np.stack([c * px - s * py + x, s * px + c * py + y], axis=-1)
+
+
+def inverse_transform_points(points: np.ndarray, x: Any, y: Any, gamma: Any) -> np.ndarray:
+    """{G} -> object frame: the inverse of :func:`transform` (same broadcasting), metres."""
+    p = np.asarray(points, dtype=float)
+    c, s = np.cos(gamma), np.sin(gamma)
+    dx, dy = p[..., 0] - x, p[..., 1] - y
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+
+def nearest_boundary(poly: np.ndarray, points: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact nearest boundary point of each of (M, 2) points (or one (2,) point).
+
+    Returns ``(distance (M,), closest (M, 2), edge (M,))``: the unsigned distance (m) to
+    the boundary, the closest boundary point and the index of the edge it lies on.
+    Vectorised over M points x N edges.
+    """
+    p = np.asarray(points, dtype=float)
+    single = p.ndim == 1
+    p = np.atleast_2d(p)
+    a = np.asarray(poly, dtype=float)
+    ax, ay = a[:, 0], a[:, 1]
+    dx, dy = np.roll(ax, -1) - ax, np.roll(ay, -1) - ay              # (N,) edge vectors
+    rx, ry = p[:, :1] - ax, p[:, 1:] - ay                            # (M, N)
+    t = np.clip((rx * dx + ry * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+    ex, ey = rx - t * dx, ry - t * dy                                # point - closest
+    dist2 = ex * ex + ey * ey
+    edge = np.argmin(dist2, axis=1)
+    rows = np.arange(len(p))
+    dist = np.sqrt(dist2[rows, edge])
+    closest = p - np.stack([ex[rows, edge], ey[rows, edge]], axis=1)
+    if single:
+        return dist[0], closest[0], edge[0]
+    return dist, closest, edge
+
+
+def contains(poly: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Even-odd inside test of (M, 2) points -> bool (M,) (a (2,) point -> bool).
+
+    Points exactly on the boundary may go either way.
+    """
+    p0 = np.asarray(points, dtype=float)
+    p = np.atleast_2d(p0)
+    a = np.asarray(poly, dtype=float)
+    ax, ay = a[:, 0], a[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    py = p[:, 1:]
+    straddle = (ay > py) != (by > py)                                # (M, N)
+    dy = by - ay
+    slope = (bx - ax) / np.where(dy == 0.0, 1.0, dy)                 # unused where dy == 0
+    x_cross = ax + (py - ay) * slope
+    inside = np.count_nonzero(straddle & (p[:, :1] < x_cross), axis=1) % 2 == 1
+    return inside if p0.ndim > 1 else bool(inside[0])
+
+
+def signed_distance(poly: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance (m) from (M, 2) points to the polygon boundary: positive outside, negative in.
+
+    A single (2,) point gives a 0-d array. Exact point-segment distances, vectorised over
+    M points x N edges.
+    """
+    p = np.asarray(points, dtype=float)
+    dist, _, _ = nearest_boundary(poly, np.atleast_2d(p))
+    sd = np.where(contains(poly, np.atleast_2d(p)), -dist, dist)
+    return sd[0] if p.ndim == 1 else sd
+
+
+def min_width(poly: np.ndarray) -> float:
+    """Minimum width (m) over all directions: the least distance between parallel supports."""
+    hull = _hull(np.asarray(poly, dtype=float))
+    e = np.roll(hull, -1, axis=0) - hull
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
+    proj = hull @ n.T                                                # (H, E)
+    return float((proj.max(axis=0) - proj.min(axis=0)).min())
+
+
+def grasp_window(spec: GripperSpec | None = None) -> tuple[float, float]:
+    """(length along x_G, width along y_G) in m that a spannable object must fit in."""
+    spec = spec or default_spec()
+    p_max = max(spec.ranges["p1"][1], spec.ranges["p2"][1])
+    r_max = max(abs(spec.ranges["r"][0]), abs(spec.ranges["r"][1]))
+    return p_max + r_max, spec.ranges["q"][1] - 2.0 * spec.pin_radius
+
+
+def span_orientations(poly: np.ndarray, spec: GripperSpec | None = None) -> np.ndarray:
+    """Orientations gamma (rad, in [0, pi)) in which the polygon fits the grasp window.
+
+    Samples 360 angles plus the hull's edge directions; empty when the object is too big.
+    """
+    hull = _hull(np.asarray(poly, dtype=float))
+    e = np.roll(hull, -1, axis=0) - hull
+    edge_angles = np.mod(-np.arctan2(e[:, 1], e[:, 0]), np.pi)       # edge -> along x_G
+    gam = np.concatenate([_SPAN_ANGLES, edge_angles, np.mod(edge_angles + np.pi / 2, np.pi)])
+    pts = transform(hull, 0.0, 0.0, gam[:, None])                    # (A, H, 2)
+    ext = pts.max(axis=1) - pts.min(axis=1)                          # (A, 2)
+    length, width = grasp_window(spec)
+    tol = 1e-9
+    ok = (ext[:, 0] <= length + tol) & (ext[:, 1] <= width + tol)
+    return np.unique(gam[ok])
+
+
+def _hull(p: np.ndarray) -> np.ndarray:
+    """Convex hull vertices (CCW) of a point set."""
+    h = shapely.convex_hull(shapely.multipoints(p))
+    return np.asarray(h.exterior.coords)[:-1]
+
+
+def _check_span(v: np.ndarray, spec: GripperSpec) -> None:
+    """Raise ValueError when no orientation of ``v`` fits the gripper's grasp window."""
+    if span_orientations(v, spec).size:
+        return
+    length, width = grasp_window(spec)
+    w = min_width(v)
+    if w > width:
+        why = (f"its minimum width {w:.4f} m exceeds q_max - 2*pin_radius = {width:.4f} m")
+    else:
+        why = (f"no orientation fits the gripper's grasp window {length:.4f} m (along the "
+               f"palms, p_max + |r|_max) x {width:.4f} m (across, q_max - 2*pin_radius)")
+    raise ValueError(f"polygon is larger than the gripper can span: {why} "
+                     "(vertices must be in metres)")
+
+
+def _dedupe(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop repeated and forward-collinear vertices; return them and their input indices.
+
+    Raises ValueError for a spike (a vertex where the boundary turns back on itself).
+    """
+    idx = np.arange(len(v))
+    while len(v) >= 3:
+        nxt = np.roll(v, -1, axis=0)
+        keep = np.linalg.norm(nxt - v, axis=1) > DEDUPE_TOL
+        if not keep.all():
+            v, idx = v[keep], idx[keep]
+            continue
+        prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+        d_in, d_out = v - prev, nxt - v
+        chord = nxt - prev
+        cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+        chord_len = np.linalg.norm(chord, axis=1)
+        off_line = np.abs(cross) / np.maximum(chord_len, DEDUPE_TOL)  # distance to chord
+        on_line = off_line <= DEDUPE_TOL
+        back = on_line & (np.einsum("nk,nk->n", d_in, d_out) < 0)
+        if back.any():
+            k = idx[np.flatnonzero(back)[0]]
+            raise ValueError(f"polygon has a spike at vertex {k}: the boundary doubles back "
+                             "on itself there (self-overlapping edges)")
+        if not on_line.any():
+            break
+        # Drop one vertex of each run of collinear ones per pass so chords stay valid.
+        drop = on_line & ~np.roll(on_line, 1)
+        v, idx = v[~drop], idx[~drop]
+    return v, idx
+
+
+def _check_simple(v: np.ndarray, idx: np.ndarray) -> None:
+    """Raise ValueError naming the first pair of intersecting non-adjacent edges."""
+    if shapely.LinearRing(v).is_simple:
+        return
+    n = len(v)
+    a, b = v, np.roll(v, -1, axis=0)
+    scale = float(np.abs(v).max()) or 1.0
+    eps = 1e-12 * scale * scale
+
+    def orient(p, q, r):
+        o = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - \
+            (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        return np.where(np.abs(o) <= eps, 0.0, np.sign(o))
+
+    for i in range(n):  # rows of the edge-pair table; stops at the first offending pair
+        j = np.arange(i + 2, n if i > 0 else n - 1)
+        if j.size == 0:
+            continue
+        ai, bi, aj, bj = a[i], b[i], a[j], b[j]
+        o1, o2 = orient(ai, bi, aj), orient(ai, bi, bj)
+        o3, o4 = orient(aj, bj, ai), orient(aj, bj, bi)
+        lo_i, hi_i = np.minimum(ai, bi), np.maximum(ai, bi)
+        box = np.all((np.minimum(aj, bj) <= hi_i + 1e-12) & (np.maximum(aj, bj) >= lo_i - 1e-12),
+                     axis=1)
+        hit = (o1 * o2 <= 0) & (o3 * o4 <= 0) & box
+        if hit.any():
+            k = j[np.flatnonzero(hit)[0]]
+            raise ValueError(
+                f"polygon is not simple: self-intersection between edges {i} and {k} "
+                f"(input vertices {idx[i]}-{idx[(i + 1) % n]} and {idx[k]}-{idx[(k + 1) % n]})")
+    raise ValueError("polygon is not simple (self-intersection)")

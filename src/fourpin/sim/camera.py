@@ -1,0 +1,121 @@
+"""The in-hand top-view camera rendered by PyBullet's ER_TINY_RENDERER (CPU, headless).
+
+Intrinsics are those of ``fourpin.vision.camera.CameraModel`` (``config/camera.yaml``):
+the OpenGL projection is built from K with the OpenCV pixel-centre convention, so a point
+the model projects to (u, v) is drawn in column u, row v. The optical frame is {G}
+(x right = columns, y down = rows, z along the approach axis). Lighting is flat (ambient
+only): the object and table keep exactly the colours of ``config/objects.yaml``, which
+``fourpin.vision.contour`` segments. Lengths in metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from fourpin import polygon as P
+from fourpin.sim.objects import ObjectFactory, SimObject, set_frame_pose
+from fourpin.sim.pybullet_world import FLIP_X, World, rot_z, translation
+from fourpin.vision.camera import CameraModel
+
+_GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera: y up, looking along -z
+
+
+def projection_matrix(camera: CameraModel) -> list[float]:
+    """OpenGL projection (column-major 16 floats) reproducing the camera's K exactly."""
+    w, h, n, f = camera.width, camera.height, camera.near, camera.far
+    m = np.zeros((4, 4))
+    m[0, 0] = 2 * camera.fx / w
+    m[0, 2] = 1 - 2 * (camera.cx + 0.5) / w
+    m[1, 1] = 2 * camera.fy / h
+    m[1, 2] = 2 * (camera.cy + 0.5) / h - 1
+    m[2, 2] = -(f + n) / (f - n)
+    m[2, 3] = -2 * f * n / (f - n)
+    m[3, 2] = -1.0
+    return m.T.flatten().tolist()
+
+
+def view_matrix(t_w_cam: np.ndarray) -> list[float]:
+    """OpenGL view matrix (column-major) for an optical-frame camera at world pose (4, 4)."""
+    v = np.linalg.inv(np.asarray(t_w_cam, float) @ _GL_FROM_OPTICAL)
+    return v.T.flatten().tolist()
+
+
+class InHandCamera:
+    """Renders RGB images of a world from a camera pose with the model's intrinsics."""
+
+    def __init__(self, world: World, camera: CameraModel | None = None) -> None:
+        """Bind to ``world``; ``camera`` defaults to ``CameraModel.from_config()``."""
+        self.world = world
+        self.model = camera or CameraModel.from_config()
+        self._proj: dict[tuple[int, int], list[float]] = {}
+
+    def intrinsics(self, size: int | None = None) -> CameraModel:
+        """The camera model at ``size`` px square (None: full resolution)."""
+        return self.model if size is None else self.model.resize(size)
+
+    def render(self, t_w_cam: np.ndarray, size: int | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image seen from optical-frame pose ``t_w_cam`` (4, 4).
+
+        ``size`` renders a smaller square image (e.g. 64 for training) with K scaled to it.
+        """
+        cam = self.intrinsics(size)
+        key = (cam.width, cam.height)
+        if key not in self._proj:
+            self._proj[key] = projection_matrix(cam)
+        _, _, rgba, _, _ = pb.getCameraImage(
+            cam.width, cam.height, viewMatrix=view_matrix(t_w_cam),
+            projectionMatrix=self._proj[key], renderer=pb.ER_TINY_RENDERER, shadow=0,
+            lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
+            flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client)
+        return np.asarray(rgba, np.uint8).reshape(cam.height, cam.width, 4)[..., :3].copy()
+
+
+class TopViewRenderer:
+    """Physics-free top views for datasets: ``renderer(poly, (x, y, gamma)) -> RGB``.
+
+    A private world holds a table and the object; the camera looks down with the object's
+    top face at ``view_distance`` and the object frame at (x, y, gamma) in {G}. Bodies are
+    cached per cross-section (the most recent ``cache_size``).
+    """
+
+    def __init__(self, camera: CameraModel | None = None, size: int | None = None,
+                 cache_size: int = 16) -> None:
+        """Build the world; ``size`` renders square images of that many pixels."""
+        self.world = World(gravity=False)
+        self.world.add_table()
+        self.camera = InHandCamera(self.world, camera)
+        self.size = size
+        self.objects = ObjectFactory(self.world)
+        self._cache: dict[bytes, SimObject] = {}
+        self.cache_size = int(cache_size)
+        cx, cy = self.world.cfg["table"]["centre_xy"]
+        h = self.objects.height
+        d = self.camera.model.view_distance
+        self.t_w_cam = translation(cx, cy, h + d) @ FLIP_X
+
+    def _object(self, poly: np.ndarray) -> SimObject:
+        key = np.ascontiguousarray(poly, float).tobytes()
+        obj = self._cache.pop(key, None)
+        if obj is None:
+            obj = self.objects.spawn(P.as_polygon(poly, check_span=False), (0.0, 0.0, 0.0))
+            if len(self._cache) >= self.cache_size:
+                self.objects.remove(self._cache.pop(next(iter(self._cache))))
+        self._cache[key] = obj  # most recently used last
+        return obj
+
+    def __call__(self, poly: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """Render the cross-section ``poly`` (object frame, m) at ``pose`` (x, y, gamma) in {G}."""
+        obj = self._object(poly)
+        hidden = [o for o in self._cache.values() if o is not obj]
+        for o in hidden:  # park the other cached bodies out of view
+            set_frame_pose(self.world, o, translation(0.0, 0.0, -10.0) @ FLIP_X)
+        x, y, gamma = np.asarray(pose, float)
+        d = self.camera.model.view_distance
+        set_frame_pose(self.world, obj, self.t_w_cam @ translation(x, y, d) @ rot_z(gamma))
+        return self.camera.render(self.t_w_cam, self.size)
+
+    def close(self) -> None:
+        """Release the private world."""
+        self.objects.close()
+        self.world.close()

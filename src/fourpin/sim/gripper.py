@@ -1,0 +1,151 @@
+"""The four-pin gripper's joints in physics: p1, p2 (palm gears), q, r (belt centre axes).
+
+Eight prismatic URDF joints realise the four parameters the way the paper's four DC motors
+couple them: each palm gear spreads its pin pair symmetrically (pin joints = p/2 each),
+the belt carriages shift the palms by +-r/2 along x, and the centre axes move both palms
+by q/2 along +-y. Coupled joints get the same target every step (the gear or belt), and
+the centre axes are force-limited like DC motors: at most ``max_effort`` N per palm at
+``max_speed`` m/s (``config/gripper.yaml``), so a squeezed object can push them open.
+The spread and shift axes are stiff (not back-drivable through their reductions).
+Units: metres, newtons.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from fourpin.gripper import GripperParams, GripperSpec, default_spec
+from fourpin.sim.pybullet_world import World
+
+JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint", "palm1_r_joint", "palm2_r_joint",
+               "pin1_joint", "pin2_joint", "pin3_joint", "pin4_joint")
+"""The gripper's joints as listed in joint states (after the six UR5e joints)."""
+PIN_LINKS = ("pin1_link", "pin2_link", "pin3_link", "pin4_link")
+
+
+def joint_targets(params: GripperParams) -> np.ndarray:
+    """Joint positions (8,) in ``JOINT_NAMES`` order realising (p1, p2, q, r), metres."""
+    p1, p2, q, r = params.as_array()
+    return np.array([q / 2, q / 2, r / 2, r / 2, p1 / 2, p1 / 2, p2 / 2, p2 / 2])
+
+
+def params_from_joints(j: np.ndarray) -> GripperParams:
+    """(p1, p2, q, r) from the 8 joint positions (coupled pairs averaged), metres."""
+    j = np.asarray(j, float)
+    return GripperParams(p1=j[4] + j[5], p2=j[6] + j[7], q=j[0] + j[1], r=j[2] + j[3])
+
+
+class FourPinGripper:
+    """The gripper of a loaded ``fourpin_gripper`` or ``ur5e_fourpin`` body."""
+
+    def __init__(self, world: World, body: int, spec: GripperSpec | None = None) -> None:
+        """Bind to the gripper joints of ``body`` and set the pins' friction."""
+        self.world, self.body = world, body
+        self.spec = spec or default_spec()
+        c = world.client
+        n = pb.getNumJoints(body, physicsClientId=c)
+        names = [pb.getJointInfo(body, i, physicsClientId=c)[1].decode() for i in range(n)]
+        links = [pb.getJointInfo(body, i, physicsClientId=c)[12].decode() for i in range(n)]
+        self.joints = [names.index(nm) for nm in JOINT_NAMES]
+        self.pins = [links.index(nm) for nm in PIN_LINKS]
+        self.frame_link = links.index("gripper_frame")
+        self.camera_link = links.index("camera_link")
+        g = world.cfg["gripper"]
+        self.stiff_force = (float(g["shift_max_force"]), float(g["spread_max_force"]))
+        self.stiff_speed = float(g["spread_speed"])
+        self.kp = float(g["position_gain"])
+        self.set_pin_friction(float(world.cfg["friction"]["pin"]))
+        # the belt: both palms' centre axes move together (q1 = q2), so a push on the
+        # object moves both palms rather than sliding the pair across {G}
+        self.belt = pb.createConstraint(body, self.joints[0], body, self.joints[1],
+                                        pb.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0],
+                                        physicsClientId=c)
+        pb.changeConstraint(self.belt, gearRatio=-1.0, maxForce=float(g["belt_max_force"]),
+                            physicsClientId=c)
+        self.max_effort = self.spec.max_effort
+        self.target = self.params()
+
+    def set_pin_friction(self, mu: float) -> None:
+        """Coulomb friction coefficient of the four pins."""
+        for link in self.pins:
+            self.world.set_friction(self.body, link, mu)
+
+    def joint_positions(self) -> np.ndarray:
+        """Measured joint positions (8,) in ``JOINT_NAMES`` order, metres."""
+        st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
+        return np.array([s[0] for s in st])
+
+    def joint_velocities(self) -> np.ndarray:
+        """Measured joint velocities (8,), m/s."""
+        st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
+        return np.array([s[1] for s in st])
+
+    def joint_efforts(self) -> np.ndarray:
+        """Applied joint forces (8,), N."""
+        st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
+        return np.array([s[3] for s in st])
+
+    def params(self) -> GripperParams:
+        """Measured (p1, p2, q, r), metres."""
+        return params_from_joints(self.joint_positions())
+
+    def reset(self, params: GripperParams) -> None:
+        """Put the joints at ``params`` at rest and hold them (initialisation only)."""
+        for j, v in zip(self.joints, joint_targets(params)):
+            pb.resetJointState(self.body, j, v, 0.0, physicsClientId=self.world.client)
+        self.command(params)
+
+    def command(self, params: GripperParams, max_effort: float | None = None) -> None:
+        """Drive towards (p1, p2, q, r); the centre motors push with at most ``max_effort`` N.
+
+        ``q`` may lie below the object's width: the palms then close until blocked and keep
+        squeezing with the force limit (how a grasp is closed). Raises ValueError for
+        parameters outside the gripper's ranges or a non-positive effort.
+        """
+        params.validate(self.spec)
+        effort = self.spec.max_effort if max_effort is None else float(max_effort)
+        if not np.isfinite(effort) or effort <= 0:
+            raise ValueError(f"max_effort must be a positive force in N, got {max_effort}")
+        self.target, self.max_effort = params, effort
+        t = joint_targets(params)
+        forces = [effort, effort, *[self.stiff_force[0]] * 2, *[self.stiff_force[1]] * 4]
+        speeds = [self.spec.max_speed] * 2 + [self.stiff_speed] * 6
+        for j, v, f, s in zip(self.joints, t, forces, speeds):
+            pb.setJointMotorControl2(self.body, j, pb.POSITION_CONTROL, targetPosition=v,
+                                     force=f, maxVelocity=s, positionGain=self.kp,
+                                     velocityGain=1.0, physicsClientId=self.world.client)
+
+    def frame_pose(self) -> np.ndarray:
+        """World pose T_WG (4, 4) of the gripper frame {G}."""
+        return self.world.link_pose(self.body, self.frame_link)
+
+    def camera_pose(self) -> np.ndarray:
+        """World pose (4, 4) of the in-hand camera (optical axes = {G}'s axes)."""
+        return self.world.link_pose(self.body, self.camera_link)
+
+    def pin_centres(self) -> np.ndarray:
+        """Pin axes' positions f1..f4 in {G} (4, 2), measured from the links, metres."""
+        inv = np.linalg.inv(self.frame_pose())
+        pts = np.array([(inv @ self.world.link_pose(self.body, k))[:2, 3] for k in self.pins])
+        return pts
+
+    def pin_contacts(self, body: int, distance: float | None = None) -> np.ndarray:
+        """(4,) bool: which pins touch ``body`` (closer than ``gripper.contact_distance``)."""
+        d = float(self.world.cfg["gripper"]["contact_distance"]) if distance is None \
+            else distance
+        out = []
+        for k in self.pins:
+            pts = pb.getClosestPoints(self.body, body, d, linkIndexA=k,
+                                      physicsClientId=self.world.client)
+            out.append(len(pts) > 0)
+        return np.array(out)
+
+    def pin_forces(self, body: int) -> np.ndarray:
+        """(4,) total normal contact force of each pin on ``body``, N."""
+        out = []
+        for k in self.pins:
+            cps = pb.getContactPoints(self.body, body, linkIndexA=k,
+                                      physicsClientId=self.world.client)
+            out.append(sum(cp[9] for cp in cps))
+        return np.array(out)

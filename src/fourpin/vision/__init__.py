@@ -1,0 +1,1 @@
+"""The in-hand top-view camera: pinhole model (``camera``), image -> cross-section (``contour``)."""

@@ -1,0 +1,111 @@
+"""Argument parsing of the ``ros2`` command and the ``run``, ``node`` and ``interface`` verbs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ros2lite import __version__
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replace this process by ``<prefix>/lib/<package>/<executable> [argv...]``."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(args.package_name))
+    except PackageNotFoundError:
+        print(f"Package '{args.package_name}' not found", file=sys.stderr)
+        return 1
+    exe = prefix / "lib" / args.package_name / args.executable_name
+    if not (exe.is_file() and os.access(exe, os.X_OK)):
+        found = sorted(p.name for p in (prefix / "lib" / args.package_name).glob("*")
+                       if p.is_file() and os.access(p, os.X_OK))
+        print(f"No executable found: '{args.executable_name}' in package "
+              f"'{args.package_name}' (has: {', '.join(found) or 'none'})", file=sys.stderr)
+        return 1
+    cmd = [*shlex.split(args.prefix or ""), str(exe), *args.argv]
+    sys.stdout.flush()
+    os.execvp(cmd[0], cmd)
+
+
+def node_list(args: argparse.Namespace) -> int:
+    """Print the nodes of the graph, sorted (hidden ones with ``-a``)."""
+    from ros2lite.graph import cli_node, node_names
+
+    with cli_node() as node:
+        time.sleep(args.spin_time)
+        names = node_names(node, args.all)
+    print(len(names) if args.count_nodes else "\n".join(names))
+    return 0
+
+
+def interface_show(args: argparse.Namespace) -> int:
+    """Print the definition of a message, service or action type."""
+    from ros2lite.interfaces import show
+
+    print(show(args.type, comments=not args.no_comments))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``ros2`` argument parser with all verbs."""
+    from ros2lite import service, topic
+    from ros2lite.graph import add_spin_time
+
+    parser = argparse.ArgumentParser(
+        prog="ros2",
+        description="ros2 is an extensible command-line tool for ROS 2 "
+                    f"(ros2lite {__version__}: run, service, topic, node, interface).",
+    )
+    verbs = parser.add_subparsers(title="Commands", metavar="Call `ros2 <command> -h`")
+    parser.set_defaults(func=lambda _a: parser.print_help() or 0)
+
+    p = verbs.add_parser("run", help="Run a package specific executable")
+    p.add_argument("--prefix", default=None,
+                   help="Prefix command, which should go before the executable "
+                        "(e.g. 'gdb -ex run --args')")
+    p.add_argument("package_name", help="Name of the ROS package")
+    p.add_argument("executable_name", help="Name of the executable")
+    p.add_argument("argv", nargs=argparse.REMAINDER,
+                   help="Pass arbitrary arguments to the executable (e.g. --ros-args ...)")
+    p.set_defaults(func=run)
+
+    service.add_parser(verbs)
+    topic.add_parser(verbs)
+
+    p = verbs.add_parser("node", help="Various node related sub-commands")
+    sub = p.add_subparsers(title="Commands", metavar="Call `ros2 node <command> -h`")
+    p.set_defaults(func=lambda _a, p=p: p.print_help() or 0)
+    q = sub.add_parser("list", help="Output a list of available nodes")
+    q.add_argument("-a", "--all", action="store_true", help="Display all nodes even hidden ones")
+    q.add_argument("-c", "--count-nodes", action="store_true",
+                   help="Only display the number of nodes discovered")
+    add_spin_time(q)
+    q.set_defaults(func=node_list)
+
+    p = verbs.add_parser("interface", help="Show information about ROS interfaces")
+    sub = p.add_subparsers(title="Commands", metavar="Call `ros2 interface <command> -h`")
+    p.set_defaults(func=lambda _a, p=p: p.print_help() or 0)
+    q = sub.add_parser("show", help="Output the interface definition")
+    q.add_argument("type", help="Interface type (e.g. 'example_interfaces/msg/String')")
+    q.add_argument("--no-comments", action="store_true", help="Show no comments or whitespace")
+    q.set_defaults(func=interface_show)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``ros2`` command; returns the exit status (1 with a message on bad input)."""
+    sys.stdout.reconfigure(line_buffering=True)
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0

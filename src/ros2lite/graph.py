@@ -1,0 +1,101 @@
+"""The command's own hidden rclpy node and the ROS graph queries shared by the verbs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import TypeVar
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+T = TypeVar("T")
+
+# s: without a daemon each command discovers the graph anew; on loopback Fast DDS took
+# 0.3 to 3 s to report a running node's endpoints to a fresh participant.
+DEFAULT_SPIN_TIME = 3.0
+
+
+@contextmanager
+def cli_node() -> Iterator[Node]:
+    """A hidden node (``_ros2lite_<pid>``) for one command; rclpy is shut down after."""
+    rclpy.init()
+    node = rclpy.create_node(
+        f"_ros2lite_{os.getpid()}", start_parameter_services=False, enable_rosout=False
+    )
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def is_hidden(name: str) -> bool:
+    """ROS convention: a name with a token starting with ``_`` is hidden."""
+    return any(token.startswith("_") for token in name.split("/"))
+
+
+def absolute(name: str) -> str:
+    """A topic or service name made absolute (``chatter`` -> ``/chatter``)."""
+    return name if name.startswith("/") else f"/{name}"
+
+
+def poll(query: Callable[[], T], timeout: float | None, period: float = 0.05) -> T:
+    """Call ``query`` until it returns something truthy or ``timeout`` s pass (None: never).
+
+    Returns the last result (falsy on timeout).
+    """
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        result = query()
+        if result or (deadline is not None and time.monotonic() >= deadline):
+            return result
+        time.sleep(period)
+
+
+def topic_types(node: Node, topic: str) -> list[str]:
+    """Types currently advertised on ``topic`` (empty when the topic is unknown)."""
+    return dict(node.get_topic_names_and_types()).get(topic, [])
+
+
+def node_names(node: Node, include_hidden: bool) -> list[str]:
+    """Sorted fully qualified names of the nodes on the graph."""
+    names = {
+        f"{ns.rstrip('/')}/{name}"
+        for name, ns in node.get_node_names_and_namespaces()
+        if include_hidden or not name.startswith("_")
+    }
+    return sorted(names)
+
+
+def subscription_qos(node: Node, topic: str, depth: int, reliability: str | None,
+                     durability: str | None) -> QoSProfile:
+    """A QoS matching the topic's publishers, as ros2cli chooses it; explicit values win.
+
+    Reliable (transient local) only when every publisher offers it, so that the
+    subscription matches all of them.
+    """
+    infos = node.get_publishers_info_by_topic(topic)
+    offered = [i.qos_profile for i in infos]
+    rel = ReliabilityPolicy.RELIABLE
+    if offered and any(q.reliability != ReliabilityPolicy.RELIABLE for q in offered):
+        rel = ReliabilityPolicy.BEST_EFFORT
+    dur = DurabilityPolicy.VOLATILE
+    if offered and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered):
+        dur = DurabilityPolicy.TRANSIENT_LOCAL
+    return QoSProfile(
+        depth=depth,
+        reliability=ReliabilityPolicy[reliability.upper()] if reliability else rel,
+        durability=DurabilityPolicy[durability.upper()] if durability else dur,
+    )
+
+
+def add_spin_time(parser: argparse.ArgumentParser) -> None:
+    """The ``--spin-time`` option of the verbs that read the graph."""
+    parser.add_argument("--spin-time", type=float, default=DEFAULT_SPIN_TIME,
+                        help="Spin time in seconds to wait for discovery "
+                             f"(default: {DEFAULT_SPIN_TIME})")

@@ -1,0 +1,68 @@
+"""PPO training on a tiny pool: it beats a random policy, and a rerun resumes (Algorithm 1)."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from fourpin import config
+from fourpin.learn import dataset, train, vae
+from fourpin.learn.policy import GraspPolicy, write_sidecar
+
+
+@pytest.fixture(scope="module")
+def cfg(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    d = tmp_path_factory.mktemp("learn")
+    c = copy.deepcopy(config.load("learn"))
+    c["dataset"].update(path=str(d / "ds.npy"), n_images=96, n_objects=6, image_size=32)
+    c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=3, batch_size=32)
+    c["env"]["pool_objects"] = 6
+    c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), checkpoint_every=512,
+                    n_envs=2, vec_env="dummy")
+    dataset.generate(c, progress=False)
+    vae.train(c, progress=False)
+    return c
+
+
+def _mean_rewards(c: dict[str, Any], policy: GraspPolicy) -> tuple[float, float]:
+    """Mean reward of the policy's mean action and of uniform random actions, every sample."""
+    env = train.make_env(c).unwrapped
+    rng = np.random.default_rng(0)
+    ours, rand = [], []
+    for i in range(len(env.pool)):
+        obs, _ = env.reset(options={"index": i})
+        ours.append(env.step(policy.act(obs))[1])
+        env.reset(options={"index": i})
+        rand.append(np.mean([env.step(rng.uniform(-1, 1, 6))[1] for _ in range(4)]))
+    return float(np.mean(ours)), float(np.mean(rand))
+
+
+def test_short_training_beats_random_and_resumes(cfg: dict[str, Any]) -> None:
+    run = Path(cfg["ppo"]["run_dir"])
+    model = train.train(cfg, total_episodes=1536, progress=False)
+    assert model.num_timesteps == 1536
+    assert json.loads((run / "checkpoint.json").read_text())["episodes"] == 1536
+    # Rerunning the command continues from the checkpoint's episode count.
+    model = train.train(cfg, total_episodes=4096, progress=False)
+    assert model.num_timesteps == 4096
+    with (run / "progress.csv").open() as f:
+        episodes = [int(r["episodes"]) for r in csv.DictReader(f)]
+    assert episodes == list(range(512, 4097, 512))
+    write_sidecar(cfg["ppo"]["out"], cfg)
+    ours, rand = _mean_rewards(cfg, GraspPolicy.load(cfg["ppo"]["out"], cfg))
+    assert ours > rand
+
+
+def test_rerun_after_completion_trains_nothing(cfg: dict[str, Any]) -> None:
+    run = Path(cfg["ppo"]["run_dir"])
+    if not (run / "checkpoint.zip").is_file():
+        train.train(cfg, total_episodes=512, progress=False)
+    before = json.loads((run / "checkpoint.json").read_text())["episodes"]
+    model = train.train(cfg, total_episodes=before, progress=False)
+    assert model.num_timesteps == before
