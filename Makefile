@@ -1,31 +1,58 @@
 # fourpin: `make demo` (the main job) and `make test` (all tests) set up what they need.
+#   setup      the embedded environment (.venv, ROS 2 Jazzy wheels, colcon build): tools/bootstrap.sh
+#   demo       the grasping cell: `ros2 run fourpin_policy grasp_cell`
+#   test       setup + lint + pytest tests/ + colcon test of the ROS packages
+#   lint       ruff (the ROS packages' flake8/pep257 run under colcon test)
+#   bench      every bench/bench_*.py (each prints one JSON object)
+#   lock       rewrite constraints.txt from the current .venv
+#   clean      build outputs (build/ install/ log/); distclean also removes .venv/
 SHELL := /bin/bash
 ENV := set +u; . ./env.sh; set -u;
 # A per-run ROS domain keeps concurrent runs apart; discovery stays on loopback (env.sh).
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
+PACKAGES := fourpin_msgs fourpin_sim fourpin_gqs fourpin_policy
 
-.PHONY: setup demo test test-core test-ros lint bench clean
+.PHONY: setup demo test test-core test-ros lint bench lock clean distclean
 
 setup:
 	@bash tools/bootstrap.sh
 
 demo: setup
-	@$(ENV) fourpin-demo
+	@$(ENV) ros2 run fourpin_policy grasp_cell $(ARGS)
 
 test: setup lint test-core test-ros
 
-lint:
-	@$(ENV) ruff check src tests bench tools fourpin_sim fourpin_gqs fourpin_policy
+lint: setup
+	@$(ENV) ruff check src tests bench tools $(filter-out fourpin_msgs,$(PACKAGES))
 
-test-core:
-	@$(ENV) python -m pytest -q tests
+# pytest exits 5 when it collected nothing: that is a failure here, not a pass.
+test-core: setup
+	@$(ENV) rc=0; python -m pytest -q tests || rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "pytest collected no tests in tests/" >&2; exit 1; fi; \
+	  exit $$rc
 
-test-ros:
-	@$(ENV) colcon test --return-code-on-test-failure --event-handlers console_direct- \
-	  --pytest-args -q && colcon test-result --verbose
+# `colcon test` alone exits 0 on failed tests: --return-code-on-test-failure and
+# `colcon test-result` (exit 1 on failures) make failures fail the target.
+test-ros: setup
+	@$(ENV) set -o pipefail; colcon test --return-code-on-test-failure --event-handlers console_cohesion+ \
+	    status- --pytest-args -q; rc=$$?; \
+	  colcon test-result --verbose | tee log/test-result.txt || rc=1; \
+	  tail -n 1 log/test-result.txt | awk '/^Summary:/ { \
+	    gsub(",", ""); t=$$2; e=$$4; f=$$6; s=$$8; \
+	    if (t == 0) { print "colcon test ran no tests" > "/dev/stderr"; exit 1 } \
+	    printf "colcon: %d passed, %d failed, %d skipped\n", t-e-f-s, e+f, s }' || rc=1; \
+	  exit $$rc
 
 bench: setup
-	@$(ENV) python -m bench
+	@$(ENV) for f in bench/bench_*.py; do echo "# $$f" >&2; python "$$f" || exit 1; done
+
+lock:
+	@.venv/bin/python -m pip freeze --exclude-editable --disable-pip-version-check \
+	  | { cat; grep '^setuptools==' constraints.txt; } | sort -f -u > constraints.txt.new
+	@mv constraints.txt.new constraints.txt && echo "constraints.txt updated"
 
 clean:
-	rm -rf build install log .venv
+	rm -rf build install log
+
+distclean: clean
+	rm -rf .venv

@@ -1,22 +1,43 @@
-# Source me: `. ./env.sh` puts the embedded environment on the shell:
-# the venv (ros2, fourpin, colcon), the built colcon workspace, discovery on loopback.
+# Source me: `. ./env.sh` puts the embedded environment on the shell: the venv (ros2,
+# fourpin, colcon), the built colcon workspace (install/), discovery on loopback.
+# `make setup` (or `make demo` / `make test`) creates what it points at.
 # With a system ROS 2 (/opt/ros/jazzy) sourced first, the venv is still used for the
-# core library's Python dependencies, and the real ros2cli wins on PATH.
+# core library's Python dependencies, the system ament prefix is kept as it is, and
+# the real ros2cli is the `ros2` command.
+# `. ./env.sh --no-workspace` leaves install/ out (bootstrap uses it to build).
 _fp_root=$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)
-if [ -f "$_fp_root/.venv/bin/activate" ] && [ "${VIRTUAL_ENV:-}" != "$_fp_root/.venv" ]; then
-  # shellcheck source=/dev/null
-  . "$_fp_root/.venv/bin/activate"
+if [ -f "$_fp_root/.venv/bin/activate" ]; then
+  if [ "${VIRTUAL_ENV:-}" != "$_fp_root/.venv" ]; then
+    # shellcheck source=/dev/null
+    . "$_fp_root/.venv/bin/activate"
+  fi
+else
+  echo "env.sh: no $_fp_root/.venv yet: run \`make setup\` first" >&2
 fi
 if [ -z "${ROS_DISTRO:-}" ] && [ -n "${VIRTUAL_ENV:-}" ]; then
-  # Wheels-based ROS: the venv is the ament prefix (fix 1 of ros2-jazzy-from-pypi.md).
-  export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-  export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+  # Wheels-based ROS: the venv is the ament and CMake prefix (fix 1 of the ROS-from-PyPI
+  # recipe; without it colcon finds no rosidl_typesupport_c). Added once.
+  case ":${AMENT_PREFIX_PATH:-}:" in
+    *":$VIRTUAL_ENV:"*) ;;
+    *) export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;;
+  esac
+  case ":${CMAKE_PREFIX_PATH:-}:" in
+    *":$VIRTUAL_ENV:"*) ;;
+    *) export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}" ;;
+  esac
 fi
+# Discovery never leaves this machine; pick your own ROS_DOMAIN_ID to stay apart from
+# other runs on it.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 export FOURPIN_ROOT="$_fp_root"
-if [ "${1:-}" != "--no-workspace" ] && [ -f "$_fp_root/install/local_setup.bash" ]; then
-  # shellcheck source=/dev/null
-  . "$_fp_root/install/local_setup.bash"
+if [ "${1:-}" != "--no-workspace" ]; then
+  if [ -n "${ZSH_VERSION:-}" ] && [ -f "$_fp_root/install/local_setup.zsh" ]; then
+    # shellcheck source=/dev/null
+    . "$_fp_root/install/local_setup.zsh"
+  elif [ -f "$_fp_root/install/local_setup.bash" ]; then
+    # shellcheck source=/dev/null
+    . "$_fp_root/install/local_setup.bash"
+  fi
 fi
 unset _fp_root

@@ -1,4 +1,5 @@
-"""Benchmark of the ROS graph: /gqs latency, camera throughput, concurrent load (JSON).
+"""
+Benchmark of the ROS graph: /gqs latency, camera throughput, concurrent load (JSON).
 
 Starts gqs_node and sim_node (built workspace, ``. ./env.sh``) on a private ROS domain
 and prints one JSON object:
@@ -29,11 +30,12 @@ import numpy as np
 import rclpy
 from fourpin_gqs.conversions import msg_to_image
 from fourpin_gqs.processes import Processes
-from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 from tqdm import tqdm
+
+from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 
 def wait_future(node: Node, future: Any, timeout: float) -> Any:

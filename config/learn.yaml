@@ -7,8 +7,13 @@ dataset:
   path: data/dataset_64.npy     # uint8 (N, H, W, 3) memmap; metadata in <path>.meta.npz
   n_images: 30000
   n_objects: 1000               # objects drawn from fourpin.random_objects.training_set
-  image_size: 64                # px, square; rendered at camera.yaml size, then resized
   renderer: model               # model: CameraModel.render_polygon | pybullet: sim camera
+  # Observation (fourpin.learn.observation): rendered at camera.yaml size; canonical:
+  # centred on the object's image centroid and turned to its principal axis, then the
+  # central crop (m) is area-resized to image_size (px, square).
+  canonical: true
+  crop: 0.096                   # m (objects reach at most ~0.047 m from their centroid)
+  image_size: 64
   seed: 1
 
 # Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
@@ -33,10 +38,10 @@ vae:
   seed: 2
 
 # The policy's action, normalised to [-1, 1]^6: p1, p2, r over config/gripper.yaml ranges
-# and the grasp frame {G} in {V}: (x, y) within +-grasp_offset, theta within
-# +-grasp_rotation (a half turn suffices: turning the gripper by pi swaps p1 and p2).
+# and the grasp frame {G} in the observation frame {C}: (x, y) within +-grasp_offset,
+# theta within +-grasp_rotation (a half turn suffices: turning by pi swaps p1 and p2).
 env:
-  grasp_offset: 0.035           # m
+  grasp_offset: 0.020           # m
   grasp_rotation: 1.5707963267948966   # rad
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
   pool_objects: 1000            # training objects the env samples (first ones of the dataset)

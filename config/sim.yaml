@@ -40,18 +40,20 @@ objects:
 
 arm:
   base_xyz: [0.0, 0.0, 0.0]
-  # home: the gripper above the spawn area, approach axis pointing down (rad)
-  home: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]
+  # the DH base frame's x axis points away from the work area (as UR's "base" vs
+  # ur_description's base_link): turn it by pi so the arm faces the table at +x_W
+  base_yaw: 3.14159265
+  # home: {G} at (0.475, 0, 0.25) m, approach axis down, x_G = x_W (elbow up, rad)
+  home: [-0.2845, -1.5774, 1.9917, -1.9851, -1.5708, -1.8552]
   position_gain: 0.3        # PyBullet POSITION_CONTROL positionGain (Kp, normalised)
   velocity_gain: 1.0
   max_joint_speed: 1.0      # rad/s used for planned motions (driver limit 3.1416 rad/s)
   settle_tolerance: 0.001   # rad, target reached
 
 gripper:
-  # p1, p2 (palm gears) and r (belt) are stiff position axes; q (the centre motors) is a
-  # force-limited DC-motor axis: max_effort and max_speed come from config/gripper.yaml.
-  spread_max_force: 100.0   # N per pin joint (gear reduction: not back-drivable by the object)
-  shift_max_force: 100.0    # N per palm along x
+  # p1, p2 (palm gears) and r (belt) set the pins' x slides, stiff position axes; q (the
+  # centre motors) is a force-limited DC-motor axis: max_effort, max_speed from gripper.yaml.
+  spread_max_force: 100.0   # N per pin slide while it moves (locked by its limits on arrival)
   belt_max_force: 1000.0    # N, the belt coupling both palms' centre axes (q1 = q2)
   spread_speed: 0.05        # m/s, pin / palm repositioning speed
   position_gain: 0.2

@@ -9,8 +9,10 @@ dataset:
   path: data/dataset_256.npy
   n_images: 120000
   n_objects: 1000
-  image_size: 256
   renderer: model
+  canonical: true
+  crop: 0.096
+  image_size: 256
   seed: 1
 
 view:
@@ -32,7 +34,7 @@ vae:
   seed: 2
 
 env:
-  grasp_offset: 0.035
+  grasp_offset: 0.020
   grasp_rotation: 1.5707963267948966
   collision_penalty: 0.05
   pool_objects: 1000

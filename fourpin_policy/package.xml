@@ -16,10 +16,16 @@
   -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>fourpin_msgs</exec_depend>
+  <!-- grasp_cell starts sim_node and gqs_node and uses fourpin_gqs.processes -->
+  <exec_depend>fourpin_sim</exec_depend>
+  <exec_depend>fourpin_gqs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

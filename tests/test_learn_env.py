@@ -12,6 +12,7 @@ from fourpin.gripper import pins_from_params
 from fourpin.learn.action import ActionScale, execute, object_in_grasp
 from fourpin.learn.dataset import make_renderer, sample_view_poses
 from fourpin.learn.env import GraspEnv, LatentObservation, Pool
+from fourpin.learn.observation import Observer, compose
 from fourpin.learn.vae import ConvVAE, Encoder, VAEConfig
 from fourpin.random_objects import training_set
 
@@ -24,9 +25,10 @@ def pool() -> Pool:
     rng = np.random.default_rng(0)
     ids = np.arange(12) % len(polys)
     poses = sample_view_poses(polys, ids, config.load("learn")["view"], rng)
-    render = make_renderer("model", SIZE)
-    images = np.stack([render(polys[i], p) for i, p in zip(ids, poses, strict=True)])
-    return Pool(images, ids, poses, polys)
+    render, observe = make_renderer("model"), Observer(SIZE, canonical=True, crop=0.096)
+    obs = [observe(render(polys[i], p)) for i, p in zip(ids, poses, strict=True)]
+    images, frames = np.stack([o[0] for o in obs]), np.stack([o[1] for o in obs])
+    return Pool(images, frames, ids, poses, polys)
 
 
 def test_check_env_image_and_latent(pool: Pool) -> None:
@@ -45,8 +47,10 @@ def test_one_step_episode_reward_is_the_executed_grasp(pool: Pool) -> None:
     _, reward, terminated, truncated, info = env.step(action)
     assert terminated and not truncated
     oid = int(pool.object_ids[5])
-    out = execute(pool.scorer(oid), pool.polygons[oid], env.scale.to_physical(action),
-                  pool.view_poses[5], env.collision_penalty)
+    phys = env.scale.to_physical(action)
+    phys[3:] = compose(pool.frames[5], phys[3:])
+    out = execute(pool.scorer(oid), pool.polygons[oid], phys, pool.view_poses[5],
+                  env.collision_penalty)
     assert reward == pytest.approx(out.reward)
     assert info["form_closure"] == out.form_closure and info["object_id"] == oid
     if info["form_closure"]:

@@ -34,25 +34,16 @@
     <axis xyz="0 1 0"/>
     <limit lower="0.004" upper="0.05" effort="20" velocity="0.05"/>
   </joint>
-  <link name="palm1_carriage">
-    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.02"/><inertia ixx="8.66667e-08" iyy="7.26667e-07" izz="6.93333e-07" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="palm1_r_joint" type="prismatic">
-    <parent link="palm1_link"/><child link="palm1_carriage"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-0.02" upper="0.02" effort="100" velocity="0.05"/>
-  </joint>
   <link name="pin1_link">
     <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
   <joint name="pin1_joint" type="prismatic">
-    <parent link="palm1_carriage"/><child link="pin1_link"/>
+    <parent link="palm1_link"/><child link="pin1_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="-1 0 0"/>
-    <limit lower="0.005" upper="0.04" effort="100" velocity="0.05"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="pin2_link">
     <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
@@ -60,10 +51,10 @@
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
   <joint name="pin2_joint" type="prismatic">
-    <parent link="palm1_carriage"/><child link="pin2_link"/>
+    <parent link="palm1_link"/><child link="pin2_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="0.005" upper="0.04" effort="100" velocity="0.05"/>
+    <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="palm2_link">
     <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.05"/><inertia ixx="3.33333e-07" iyy="4.19333e-05" izz="4.17333e-05" ixy="0" ixz="0" iyz="0"/></inertial>
@@ -75,25 +66,16 @@
     <axis xyz="0 -1 0"/>
     <limit lower="0.004" upper="0.05" effort="20" velocity="0.05"/>
   </joint>
-  <link name="palm2_carriage">
-    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.02"/><inertia ixx="8.66667e-08" iyy="7.26667e-07" izz="6.93333e-07" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="palm2_r_joint" type="prismatic">
-    <parent link="palm2_link"/><child link="palm2_carriage"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="-1 0 0"/>
-    <limit lower="-0.02" upper="0.02" effort="100" velocity="0.05"/>
-  </joint>
   <link name="pin3_link">
     <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
   <joint name="pin3_joint" type="prismatic">
-    <parent link="palm2_carriage"/><child link="pin3_link"/>
+    <parent link="palm2_link"/><child link="pin3_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
-    <axis xyz="-1 0 0"/>
-    <limit lower="0.005" upper="0.04" effort="100" velocity="0.05"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="pin4_link">
     <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
@@ -101,9 +83,9 @@
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
   <joint name="pin4_joint" type="prismatic">
-    <parent link="palm2_carriage"/><child link="pin4_link"/>
+    <parent link="palm2_link"/><child link="pin4_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="0.005" upper="0.04" effort="100" velocity="0.05"/>
+    <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
 </robot>

@@ -10,9 +10,11 @@ UR's published link masses; inertias are those of the primitive collision cylind
 
 Four-pin gripper (paper Fig. 1): a housing on the flange, {G} at its bottom (the in-hand
 camera ``camera_link`` sits at the origin of {G}, looking along +z_G); per palm a prismatic
-centre axis along y (q/2, force-limited DC motor), a prismatic belt carriage along x (r/2)
-and two pins on a gear spread (p/2 each). Every joint position is a non-negative or signed
-half-parameter so that ``pins_from_params`` of ``fourpin.gripper`` holds link by link.
+centre axis along +-y (position q/2, the force-limited DC motor) carrying two pins on
+prismatic axes along x whose positions are the pins' x coordinates in {G}
+(r/2 -+ p1/2 on palm 1, -r/2 -+ p2/2 on palm 2): the palm gear and the belt carriage
+compose into one slide per pin, which keeps the kinematic chain short (a chain of light
+slides in series is what PyBullet's solver holds worst).
 All lengths in metres, masses in kilograms.
 """
 
@@ -155,8 +157,8 @@ def gripper_body(mount: str | None) -> str:
     g = config.load("gripper")
     sim = config.load("sim")["gripper"]
     (q_lo, q_hi), (r_lo, r_hi) = g["ranges"]["q"], g["ranges"]["r"]
-    p_lo = min(g["ranges"]["p1"][0], g["ranges"]["p2"][0])
     p_hi = max(g["ranges"]["p1"][1], g["ranges"]["p2"][1])
+    x_max = max(abs(r_lo), abs(r_hi)) / 2 + p_hi / 2  # farthest pin from the palm centre
     pin_r, pin_l = float(g["pin_radius"]), float(g["pin_length"])
     housing = float(sim["housing_height"])
     effort_q, speed_q = float(g["max_effort"]), float(g["max_speed"])
@@ -190,19 +192,13 @@ def gripper_body(mount: str | None) -> str:
         s += _joint(f"palm{palm}_q_joint", "prismatic", "gripper_frame", f"palm{palm}_link",
                     (0, 0, 0), axis=(0, sign, 0),
                     limit=(q_lo / 2, q_hi / 2, effort_q, speed_q))
-        s += (f'  <link name="palm{palm}_carriage">\n'
-              + _box_inertial(0.02, (0.02, 0.004, 0.006), palm_c) + "  </link>\n")
-        s += _joint(f"palm{palm}_r_joint", "prismatic", f"palm{palm}_link",
-                    f"palm{palm}_carriage", (0, 0, 0), axis=(sign, 0, 0),
-                    limit=(r_lo / 2, r_hi / 2, effort_x, speed_x))
-        for pin, direction in zip(pins, (-1.0, 1.0)):
+        for pin in pins:
             s += (f'  <link name="pin{pin}_link">\n'
                   + _cylinder_inertial(pin_mass, pin_r, pin_l, pin_c, (0, 0, 0))
                   + _geometry("visual", pin_shape, pin_c, (0, 0, 0), "steel")
                   + _geometry("collision", pin_shape, pin_c, (0, 0, 0)) + "  </link>\n")
-            s += _joint(f"pin{pin}_joint", "prismatic", f"palm{palm}_carriage",
-                        f"pin{pin}_link", (0, 0, 0), axis=(direction, 0, 0),
-                        limit=(p_lo / 2, p_hi / 2, effort_x, speed_x))
+            s += _joint(f"pin{pin}_joint", "prismatic", f"palm{palm}_link", f"pin{pin}_link",
+                        (0, 0, 0), axis=(1, 0, 0), limit=(-x_max, x_max, effort_x, speed_x))
     return s
 
 

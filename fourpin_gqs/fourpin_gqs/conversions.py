@@ -1,8 +1,10 @@
-"""Conversions between ROS messages and the core library's numpy types.
+"""
+Conversions between ROS messages and the core library's numpy types.
 
-Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays with one memcpy each
-way (no per-element Python loop); polygons: ``geometry_msgs/Polygon`` <-> ``(N, 2)``
-float64 arrays in metres; grasps: ``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``.
+Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays, one memcpy into a
+message and none out of one (no per-element Python loop); polygons:
+``geometry_msgs/Polygon`` <-> ``(N, 2)`` float64 arrays in metres; grasps:
+``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``.
 Used by all three fourpin nodes, so it lives in one place (this package).
 """
 
@@ -16,11 +18,16 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Point32, Polygon
 from sensor_msgs.msg import CameraInfo, Image
 
+from fourpin.gripper import GripperParams
+from fourpin.planner import PlannedGrasp
+from fourpin_msgs.msg import Grasp
+
 RGB8 = 'rgb8'
 
 
 def image_to_msg(rgb: np.ndarray, stamp: Time | None = None, frame_id: str = '') -> Image:
-    """Wrap an ``(H, W, 3) uint8`` RGB array as an rgb8 ``sensor_msgs/Image``.
+    """
+    Wrap an ``(H, W, 3) uint8`` RGB array as an rgb8 ``sensor_msgs/Image``.
 
     The pixel buffer is copied once (memcpy into the message's byte array).
     """
@@ -42,7 +49,8 @@ def image_to_msg(rgb: np.ndarray, stamp: Time | None = None, frame_id: str = '')
 
 
 def msg_to_image(msg: Image) -> np.ndarray:
-    """View an rgb8 ``sensor_msgs/Image`` as an ``(H, W, 3) uint8`` array (no copy).
+    """
+    View an rgb8 ``sensor_msgs/Image`` as an ``(H, W, 3) uint8`` array (no copy).
 
     Raises ValueError for another encoding or a buffer that does not match its size.
     """
@@ -93,6 +101,26 @@ def points_to_msgs(points: np.ndarray) -> list[Point]:
 def msgs_to_points(msgs: list[Point]) -> np.ndarray:
     """Convert ``geometry_msgs/Point`` messages to an ``(M, 2)`` array in metres (z dropped)."""
     return np.array([(p.x, p.y) for p in msgs], dtype=float).reshape(-1, 2)
+
+
+def grasp_to_msg(grasp: PlannedGrasp) -> Grasp:
+    """Convert a planned grasp to ``fourpin_msgs/Grasp`` (m, rad; pins in the object frame)."""
+    p = grasp.params
+    x, y, gamma = grasp.pose
+    return Grasp(p1=float(p.p1), p2=float(p.p2), q=float(p.q), r=float(p.r), x=float(x),
+                 y=float(y), gamma=float(gamma), pins=points_to_msgs(grasp.pins),
+                 pin_radius=float(grasp.pin_radius), gqs=float(grasp.gqs),
+                 form_closure=bool(grasp.form_closure),
+                 planning_time_s=float(grasp.planning_time_s))
+
+
+def msg_to_grasp(msg: Grasp) -> PlannedGrasp:
+    """Convert ``fourpin_msgs/Grasp`` back to a ``PlannedGrasp`` (its depth is not carried: 0)."""
+    return PlannedGrasp(params=GripperParams(msg.p1, msg.p2, msg.q, msg.r),
+                        pose=(msg.x, msg.y, msg.gamma), pins=msgs_to_points(msg.pins),
+                        gqs=msg.gqs, form_closure=msg.form_closure,
+                        planning_time_s=msg.planning_time_s, depth=0.0,
+                        pin_radius=msg.pin_radius)
 
 
 def all_finite(*values: float) -> bool:

@@ -1,4 +1,5 @@
-"""gqs_node: grasp quality (/gqs) and synthetic planning (/plan_grasp) services.
+"""
+gqs_node: grasp quality (/gqs) and synthetic planning (/plan_grasp) services.
 
 A thin ROS wrapper around ``fourpin.gqs.GraspScorer`` and ``fourpin.planner.plan``. The
 object of a request is a named shape, a polygon, or the cross-section recovered from the
@@ -17,6 +18,12 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image
+
 from fourpin import polygon as fp_polygon
 from fourpin import shapes
 from fourpin.gqs import GraspScorer
@@ -24,15 +31,14 @@ from fourpin.gripper import GripperParams
 from fourpin.planner import plan
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
+from fourpin_gqs.conversions import (
+    all_finite,
+    grasp_to_msg,
+    msg_to_image,
+    msg_to_polygon,
+    points_to_msgs,
+)
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import Image
-
-from fourpin_gqs.conversions import (all_finite, grasp_to_msg, msg_to_image, msg_to_polygon,
-                                     points_to_msgs)
 
 
 class LruCache:

@@ -1,4 +1,5 @@
-"""Start and stop fourpin node processes (for grasp_cell and the end-to-end tests).
+"""
+Start and stop fourpin node processes (for grasp_cell and the end-to-end tests).
 
 Each node runs the executable that ``ros2 run <pkg> <exe>`` would run, in its own process
 group so that a Ctrl-C in the terminal reaches only the parent, which then stops the

@@ -1,4 +1,5 @@
-"""End-to-end tests of gqs_node: a real process, real DDS, service calls from this test.
+"""
+End-to-end tests of gqs_node: a real process, real DDS, service calls from this test.
 
 The node runs on a private ROS domain (``ROS_DOMAIN_ID`` + 1) with discovery on loopback;
 every wait is bounded and the node is always stopped.
@@ -11,13 +12,14 @@ import numpy as np
 import pytest
 import rclpy
 import shapely
-from fourpin import gripper, shapes
-from fourpin import polygon as fp_polygon
 from fourpin_gqs.conversions import polygon_to_msg
 from fourpin_gqs.processes import Processes
-from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+
+from fourpin import gripper, shapes
+from fourpin import polygon as fp_polygon
+from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 1) % 232
 
@@ -74,7 +76,7 @@ def evaluate(graph, grasp, **fields):
 
 @pytest.fixture(scope='module')
 def planned(graph):
-    """The planner's grasp of shape H, through /plan_grasp."""
+    """Plan a grasp of shape H through /plan_grasp."""
     res = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(shape='H'), timeout=120.0)
     assert res.success, res.message
     return res.grasp
@@ -101,7 +103,8 @@ def test_polygon_request_matches_named_shape(graph, planned):
 
 
 def _move_one_pin(grasp, pin, dx_pin):
-    """Params and pose that move pin ``pin`` by ``dx_pin`` along x_G, the others fixed.
+    """
+    Params and pose that move pin ``pin`` by ``dx_pin`` along x_G, the others fixed.
 
     Pin x-coordinates relative to the object are linear in (p1, p2, r, object x):
     f1 = r/2 - p1/2 - x, f2 = r/2 + p1/2 - x, f3 = -r/2 - p2/2 - x, f4 = -r/2 + p2/2 - x.
@@ -113,33 +116,45 @@ def _move_one_pin(grasp, pin, dx_pin):
     return dict(p1=grasp.p1 + dp1, p2=grasp.p2 + dp2, r=grasp.r + dr, x=grasp.x + dx)
 
 
-def test_pin_moved_2mm_off_costs_its_distance(graph, planned):
-    """A pin moved 2 mm away from the contour: reward = -(its distance) ~ -0.002."""
+def _gap_after_move(planned, poly, pin, step):
+    """(gap m of the moved pin to the contour, request fields) for a move along x_G."""
     spec = gripper.default_spec()
+    f = _move_one_pin(planned, pin, step)
+    if not all(lo <= f[k] <= hi for k, (lo, hi) in spec.ranges.items() if k in f):
+        return None, f
+    pins_g = gripper.pins_from_params(np.array([f['p1'], f['p2'], planned.q, f['r']]))
+    pins_o = fp_polygon.inverse_transform_points(pins_g, f['x'], planned.y, planned.gamma)
+    shape = shapely.Polygon(poly)
+    centre = shapely.Point(pins_o[pin])
+    if shape.contains(centre):
+        return None, f
+    return shape.exterior.distance(centre) - spec.pin_radius, f
+
+
+def test_pin_moved_2mm_off_costs_its_distance(graph, planned):
+    """One pin moved off the contour until it is 2 mm away: reward -0.002 (Eq. 5)."""
     poly = shapes.get('H')
-    boundary = shapely.Polygon(poly).exterior
-    best = None
+    found = []
     for pin in range(4):
-        for step in (0.002, -0.002):
-            f = _move_one_pin(planned, pin, step)
-            params = np.array([f['p1'], f['p2'], planned.q, f['r']])
-            pins_g = gripper.pins_from_params(params)
-            pins_o = fp_polygon.inverse_transform_points(pins_g, f['x'], planned.y,
-                                                         planned.gamma)
-            centre = shapely.Point(pins_o[pin])
-            if shapely.Polygon(poly).contains(centre):
+        for sign in (1.0, -1.0):
+            lo, hi = 0.0, 0.01  # m of travel along x_G, bisected to a 2 mm gap
+            gap, _ = _gap_after_move(planned, poly, pin, sign * hi)
+            if gap is None or gap < 0.002:
                 continue
-            gap = boundary.distance(centre) - spec.pin_radius
-            in_range = all(lo <= f[k] <= hi for k, (lo, hi) in spec.ranges.items() if k in f)
-            if in_range and (best is None or gap > best[0]):
-                best = (gap, f)
-    assert best is not None and best[0] > 0.0015, 'no pin can be moved off along x_G'
-    gap, f = best
+            for _ in range(40):
+                mid = (lo + hi) / 2
+                gap, _ = _gap_after_move(planned, poly, pin, sign * mid)
+                lo, hi = (mid, hi) if gap is None or gap < 0.002 else (lo, mid)
+            gap, f = _gap_after_move(planned, poly, pin, sign * hi)
+            found.append((hi, gap, f))
+    assert found, 'no pin of the planned grasp can be moved 2 mm off along x_G'
+    _, gap, f = min(found, key=lambda c: c[0])
+    assert gap == pytest.approx(0.002, abs=1e-6)
     res = evaluate(graph, planned, shape='H', **f)
     assert res.success, res.message
     assert not res.form_closure
-    assert res.reward == pytest.approx(-gap, abs=5e-5)
-    assert res.reward == pytest.approx(-0.002, abs=3e-4)
+    assert sum(res.on_contour) == 3
+    assert res.reward == pytest.approx(-0.002, abs=5e-5)
 
 
 @pytest.mark.parametrize('fields, reason', [

@@ -1,4 +1,4 @@
-# Outcome of one executed grasp in the cell (topic /grasp_result).
+# Outcome of one executed grasp in the cell (topic /fourpin/grasp_result).
 
 std_msgs/Header header         # stamp: when the trial ended; frame_id: world frame
 string object_name             # name of the grasped object (shape name or random id)

@@ -1,4 +1,5 @@
-"""grasp_cell: the whole grasping cell without launch files.
+"""
+grasp_cell: the whole grasping cell without launch files.
 
 Starts sim_node, gqs_node and grasp_node as separate processes (the executables that
 ``ros2 run`` would start), waits until their services are available, runs N grasps per
@@ -21,11 +22,12 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from fourpin import shapes
 from fourpin_gqs.processes import NodeDied, Processes
-from fourpin_msgs.srv import Disturb, EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from fourpin import shapes
+from fourpin_msgs.srv import Disturb, EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
 # (package, executable) of the cell's nodes, in start order.
 NODES = (('fourpin_sim', 'sim_node'), ('fourpin_gqs', 'gqs_node'),
@@ -43,14 +45,14 @@ class CellClient(Node):
         """Create clients for the cell's services."""
         super().__init__('grasp_cell')
         self._procs = procs
-        self._clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
+        self._cell_clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
 
     def wait_ready(self, timeout: float) -> None:
         """Block until every service is available; TimeoutError naming the missing ones."""
         deadline = time.monotonic() + timeout
         while True:
             self._procs.check()
-            missing = [n for n, c in self._clients.items() if not c.service_is_ready()]
+            missing = [n for n, c in self._cell_clients.items() if not c.service_is_ready()]
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -60,12 +62,12 @@ class CellClient(Node):
 
     def call(self, name: str, request: Any, timeout: float) -> Any:
         """Call a service, watching the node processes; TimeoutError after ``timeout`` s."""
-        future = self._clients[name].call_async(request)
+        future = self._cell_clients[name].call_async(request)
         deadline = time.monotonic() + timeout
         while not future.done():
             self._procs.check()
             if time.monotonic() > deadline:
-                self._clients[name].remove_pending_request(future)
+                self._cell_clients[name].remove_pending_request(future)
                 raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
             rclpy.spin_once(self, timeout_sec=0.1)
         return future.result()

@@ -1,4 +1,5 @@
-"""grasp_node: one grasp trial through the ROS graph, with the learned policy or the planner.
+"""
+grasp_node: one grasp trial through the ROS graph, with the learned policy or the planner.
 
 Sequence of ``/fourpin/execute_grasp`` (ExecuteGrasp), all through topics and services:
 
@@ -33,16 +34,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
-from fourpin import config
-from fourpin import polygon as fp_polygon
-from fourpin.gripper import GripperParams, default_spec, pins_from_params
-from fourpin.sim import gripper as sim_gripper
-from fourpin.sim import ur5e
-from fourpin.vision.camera import CameraModel
-from fourpin.vision.contour import polygon_from_image
 from fourpin_gqs.conversions import msg_to_image, points_to_msgs
-from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
-from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -50,6 +42,16 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from fourpin import config
+from fourpin import polygon as fp_polygon
+from fourpin.gripper import GripperParams, default_spec, pins_from_params
+from fourpin.sim import gripper as sim_gripper
+from fourpin.sim import ur5e
+from fourpin.vision.camera import CameraModel
+from fourpin.vision.contour import polygon_from_image
+from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
+from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
 
 METHODS = ('policy', 'planner')
 FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])  # z down: the approach axis of a top grasp
@@ -114,7 +116,8 @@ class GraspNode(Node):
         self._spec = default_spec()
         self._camera = CameraModel.from_config()
         self._housing = planar(0.0, 0.0, 0.0, float(sim['gripper']['housing_height']))
-        self._base = planar(*sim['arm']['base_xyz'][:2], 0.0, sim['arm']['base_xyz'][2])
+        bx, by, bz = (float(v) for v in sim['arm']['base_xyz'])
+        self._base = planar(bx, by, float(sim['arm'].get('base_yaw', 0.0)), bz)  # T_W0
         self._policy: Any = None
         self._lock = threading.Condition()
         self._joints: JointState | None = None
@@ -169,7 +172,7 @@ class GraspNode(Node):
     def _state(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(sim time s, arm joints (6,) rad, gripper joints (8,) m) of the latest joint state."""
         msg = self._wait_for('/joint_states', lambda: self._joints)
-        pos = dict(zip(msg.name, msg.position))
+        pos = dict(zip(msg.name, msg.position, strict=True))
         try:
             arm = np.array([pos[n] for n in ur5e.JOINT_NAMES])
             grip = np.array([pos[n] for n in sim_gripper.JOINT_NAMES])
@@ -184,7 +187,7 @@ class GraspNode(Node):
                        lambda: self._stamp(self._joints) >= t0 + seconds)
 
     def _fresh_image(self) -> np.ndarray:
-        """The first camera image taken after now (simulated time)."""
+        """Wait for the first camera image taken after now (simulated time) and return it."""
         t0 = self._state()[0]
         msg = self._wait_for('a fresh /camera/image_raw', lambda: self._image is not None
                              and self._stamp(self._image) >= t0 and self._image)
@@ -219,7 +222,7 @@ class GraspNode(Node):
         self._wait_for('the arm to reach its target', arrived)
 
     def _state_nowait(self) -> tuple[float, np.ndarray, np.ndarray]:
-        pos = dict(zip(self._joints.name, self._joints.position))
+        pos = dict(zip(self._joints.name, self._joints.position, strict=True))
         return (self._stamp(self._joints), np.array([pos[n] for n in ur5e.JOINT_NAMES]),
                 np.array([pos[n] for n in sim_gripper.JOINT_NAMES]))
 
@@ -271,7 +274,7 @@ class GraspNode(Node):
     def _locate(self) -> tuple[float, float]:
         """World (x, y) of the object's centroid, seen from the search pose."""
         area = self._sim_cfg['objects']['spawn_area']
-        top = float(self._sim_cfg['objects']['height'])
+        top = float(config.load('objects')['height'])
         z = self.get_parameter('search_height').value
         search = top_down(float(np.mean(area['x'])), float(np.mean(area['y'])), z)
         self._move([search])
@@ -304,7 +307,7 @@ class GraspNode(Node):
     def _run_trial(self, method: str, disturb: bool, force: float,
                    result: GraspResult) -> str:
         g = self._sim_cfg['grasp']
-        top = float(self._sim_cfg['objects']['height'])
+        top = float(config.load('objects')['height'])
         view_h = self._camera.view_distance
         cx, cy = self._locate()
         view = top_down(cx, cy, top + view_h)
@@ -342,7 +345,7 @@ class GraspNode(Node):
                 f'{result.held_under_disturbance} (hold check: {hold.message})')
 
     def _fill_grasp(self, msg: Grasp, params: GripperParams, g_in_v: tuple) -> None:
-        """The executed grasp: closed params, {V} (the image's object frame) in {G}."""
+        """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""
         gx, gy, gt = g_in_v
         msg.p1, msg.p2, msg.q, msg.r = (float(v) for v in params.as_array())
         x, y, gamma = grasp_in_view_from_pose((gx, gy, gt))  # the inverse is an involution

@@ -63,10 +63,11 @@ class GraspEvaluation:
 
 @dataclass
 class _Entry:
-    """Cached per-(p1, p2, r) data: the region, its q* and (lazily) its valley map."""
+    """Cached per-(p1, p2, r) data: the region and (lazily) its q* and valley map."""
 
     region: Region
-    q_star: float | None
+    q_star: float | None = None
+    q_star_done: bool = False
     valleys: ValleyMap | None = None
 
 
@@ -94,7 +95,7 @@ class GraspScorer:
             self._cache.move_to_end(key)
             return hit
         reg = self.silhouette.region(p1, p2, r, *self._strides)
-        entry = _Entry(reg, self._q_star(reg))
+        entry = _Entry(reg)
         self._cache[key] = entry
         if len(self._cache) > self._size:
             self._cache.popitem(last=False)
@@ -124,7 +125,10 @@ class GraspScorer:
 
     def q_star(self, p1: float, p2: float, r: float) -> float | None:
         """q (m) of the global valley of (p1, p2, r), or None when the region has no valley."""
-        return self._entry(p1, p2, r).q_star
+        e = self._entry(p1, p2, r)
+        if not e.q_star_done:
+            e.q_star, e.q_star_done = self._q_star(e.region), True
+        return e.q_star
 
     # -- closing and settling -----------------------------------------------------------
     def close(self, p1: float, p2: float, r: float, x: float | np.ndarray,
@@ -161,20 +165,23 @@ class GraspScorer:
         ox, og = ox.ravel(), og.ravel()
         best = float(self._q_exact(p1, p2, r, np.array([x]), np.array([gamma]))[0])
         x0 = x
-        for _ in range(60):
+        newton_tried = False
+        for _ in range(80):
             qs = self._q_exact(p1, p2, r, x + hx * ox, gamma + hg * og)
             k = int(np.argmin(qs))
             if qs[k] < best - 1e-13:
                 best, x, gamma = float(qs[k]), x + hx * ox[k], gamma + hg * og[k]
-            else:
-                hx, hg = hx / 2, hg / 2
-                if hx < 2e-7:
-                    break
-        xn, gn = self._corner(p1, p2, r, x, gamma)
-        if xn is not None and abs(xn - x0) < 4 * sil.du * self._strides[1] + 1e-3:
-            qn = float(self._q_exact(p1, p2, r, np.array([xn]), np.array([gn]))[0])
-            if qn <= best + 1e-9:
-                x, gamma = xn, gn
+                continue
+            hx, hg = hx / 2, hg / 2
+            if hx < 2e-6 and not newton_tried:
+                newton_tried = True
+                xn, gn = self._corner(p1, p2, r, x, gamma)
+                if xn is not None and abs(xn - x0) < 4 * sil.du * self._strides[1] + 1e-3:
+                    qn = float(self._q_exact(p1, p2, r, np.array([xn]), np.array([gn]))[0])
+                    if qn <= best + 1e-9:
+                        return float(xn), float(np.mod(gn, 2 * np.pi))
+            if hx < 2e-7:
+                break
         return float(x), float(np.mod(gamma, 2 * np.pi))
 
     def _corner(self, p1: float, p2: float, r: float, x: float,

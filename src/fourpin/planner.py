@@ -85,9 +85,10 @@ class _Search:
         self.touch_tol = self.dx + self.dg * self.sil.width
         ring = np.ones((2 * self.k + 1,) * 2, dtype=bool)
         ring[1:-1, 1:-1] = False
-        self.ring = ring
+        self.ring = np.nonzero(ring)[0] - self.k, np.nonzero(ring)[1] - self.k
         spec = scorer.spec
         self.ranges = spec.ranges
+        self.q_lo, self.q_hi = spec.ranges["q"]
         n_p, n_r = int(cfg["p_values"]), int(cfg["r_values"])
         self.p1s = np.linspace(*spec.ranges["p1"], n_p)
         self.p2s = np.linspace(*spec.ranges["p2"], n_p)
@@ -95,11 +96,10 @@ class _Search:
 
     def minima(self, p1: float, p2: float, r: float) -> tuple[np.ndarray, ...]:
         """Coarse window minima of a setting: (depth bound, x, gamma) arrays."""
-        xs, (ua, ub, lc, ld) = self.sil.pin_envelopes(p1, p2, r, self.gs, self.xs)
-        top, bottom = np.maximum(ua, ub), np.minimum(lc, ld)
-        miss = (top < -1.0) | (bottom > 1.0)
-        q = self.sil.classify(np.where(miss, np.nan, top - bottom))
-        v = np.where(np.isnan(q), -np.inf, q)
+        xs, (ua, ub, lc, ld) = self.sil.pin_envelopes(p1, p2, r, self.gs, self.xs, False)
+        q = np.maximum(ua, ub) - np.minimum(lc, ld)
+        # escaped (a palm misses: |q| > 1, or q < q_min) -> -inf, walls (q > q_max) -> inf
+        v = np.where(q < self.q_lo, -np.inf, np.where(q > self.q_hi, np.inf, q))
         mode = ("wrap", "nearest")
         is_min = (v == minimum_filter(v, size=2 * self.k + 1, mode=mode)) & np.isfinite(v)
         touch = (np.abs(ua - ub) < self.touch_tol) & (np.abs(lc - ld) < self.touch_tol)
@@ -107,8 +107,9 @@ class _Search:
         if not cand.any():
             return np.zeros(0), np.zeros(0), np.zeros(0)
         i, j = np.nonzero(cand)
-        ring = minimum_filter(v, footprint=self.ring, mode=mode)[i, j]
-        depth = ring - v[i, j]
+        ri = (i[:, None] + self.ring[0]) % v.shape[0]
+        rj = np.clip(j[:, None] + self.ring[1], 0, v.shape[1] - 1)
+        depth = v[ri, rj].min(axis=1) - v[i, j]
         keep = depth > 0
         gam = self.sil.gammas[::self.gs]
         return depth[keep], xs[j[keep]], gam[i[keep]]

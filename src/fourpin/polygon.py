@@ -63,6 +63,9 @@ def as_polygon(vertices: Any, *, check_span: bool = True,
                          "(zero area)")
     _check_simple(v, idx)
     a = area(v)
+    if not np.isfinite(a):
+        raise ValueError("polygon coordinates are too large: its area overflows "
+                         "(vertices must be in metres)")
     if abs(a) < MIN_AREA:
         raise ValueError(f"polygon has zero area ({abs(a):.3g} m^2)")
     if a < 0:

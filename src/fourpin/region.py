@@ -119,6 +119,14 @@ class Silhouette:
         self.upper = self._tabulate()                   # (G, 2 n_half + 1)
         # L_gamma(u) = -U_{gamma + pi}(-u): the lower envelope for free.
         self.lower = -np.roll(self.upper, -n_g // 2, axis=0)[:, ::-1]
+        # Padded copies: any pin abscissa of the ranges, over any x window of
+        # :meth:`pin_envelopes`, is a strided view of these (no gather).
+        r_hi = max(abs(v) for v in self.spec.ranges["r"])
+        reach = max(self.spec.ranges["p1"][1], self.spec.ranges["p2"][1]) + r_hi
+        self._pad = int(np.ceil(reach / self.du)) + 64
+        pad = ((0, 0), (self._pad, self._pad))
+        self._upper_pad = np.pad(self.upper, pad, constant_values=-_MISS)
+        self._lower_pad = np.pad(self.lower, pad, constant_values=_MISS)
 
     # -- geometry of the dilation ------------------------------------------------------
     def _prepare_pieces(self) -> None:
@@ -262,9 +270,12 @@ class Silhouette:
         return Region(float(p1), float(p2), float(r), self.gammas[::gamma_stride], xs, q, y)
 
     def pin_envelopes(self, p1: float, p2: float, r: float, gamma_stride: int = 1,
-                      x_stride: int = 1) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+                      x_stride: int = 1, interpolate: bool = True
+                      ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """x grid (X,) and the four pins' envelope heights (G', X) each (m): U at f1, f2 and
-        L at f3, f4 (+-10 where a pin misses), on the grid of :meth:`region`.
+        L at f3, f4 (+-10 where a pin misses), on the grid of :meth:`region`; linear in u
+        (nearest at the silhouette's rims), or the nearest table column when not
+        ``interpolate`` (then views of the tables, read-only).
         """
         if gamma_stride < 1 or x_stride < 1 or len(self.gammas) % gamma_stride:
             raise ValueError(f"strides must be positive and gamma_stride must divide "
@@ -275,26 +286,23 @@ class Silhouette:
         j_lo = int(np.floor((max(a, c) - w) / dx)) - 2
         j_hi = int(np.ceil((min(b, d) + w) / dx)) + 2
         j = np.arange(j_lo, max(j_hi, j_lo) + 1)
-        up_rows = self.upper[::gamma_stride]
-        lo_rows = self.lower[::gamma_stride]
-        env = (self._lookup(up_rows, a, j, x_stride, -_MISS),
-               self._lookup(up_rows, b, j, x_stride, -_MISS),
-               self._lookup(lo_rows, c, j, x_stride, _MISS),
-               self._lookup(lo_rows, d, j, x_stride, _MISS))
+        env = tuple(self._lookup(tab, e, j, gamma_stride, x_stride, interpolate)
+                    for tab, e in ((self._upper_pad, a), (self._upper_pad, b),
+                                   (self._lower_pad, c), (self._lower_pad, d)))
         return j * dx, env
 
-    def _lookup(self, rows: np.ndarray, e: float, j: np.ndarray, x_stride: int,
-                miss: float) -> np.ndarray:
-        """Table value at u = e - x_j for all rows, linear in u (nearest at the rims)."""
-        s = (e + self.width) / self.du
-        i0 = int(np.floor(s))
+    def _lookup(self, table: np.ndarray, e: float, j: np.ndarray, gamma_stride: int,
+                x_stride: int, interpolate: bool) -> np.ndarray:
+        """Padded-table value at u = e - x_j for every gamma_stride-th row (module docstring)."""
+        s = (e + self.width) / self.du + self._pad
+        i0 = int(np.floor(s)) if interpolate else int(np.round(s))
+        start, stop = i0 - j[0] * x_stride, i0 - j[-1] * x_stride - 1
+        if stop < 0 or start + 1 >= table.shape[1]:
+            raise ValueError(f"pin abscissa {e:.4f} m is outside the gripper's reach")
+        va = table[::gamma_stride, start:stop:-x_stride]
+        if not interpolate:
+            return va
+        vb = table[::gamma_stride, start + 1:stop + 1:-x_stride]
         t = s - i0
-        idx = i0 - j * x_stride
-        n_u = rows.shape[1]
-        inside0 = (idx >= 0) & (idx < n_u)
-        inside1 = (idx + 1 >= 0) & (idx + 1 < n_u)
-        va = np.where(inside0, rows[:, np.clip(idx, 0, n_u - 1)], miss)
-        vb = np.where(inside1, rows[:, np.clip(idx + 1, 0, n_u - 1)], miss)
-        hit_a, hit_b = np.abs(va) < 1.0, np.abs(vb) < 1.0
-        lerp = (1 - t) * va + t * vb
-        return np.where(hit_a & hit_b, lerp, va if t < 0.5 else vb)
+        hit = (np.abs(va) < 1.0) & (np.abs(vb) < 1.0)
+        return np.where(hit, va + t * (vb - va), va if t < 0.5 else vb)

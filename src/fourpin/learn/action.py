@@ -1,11 +1,14 @@
 """The policy's action and its analytic execution (the env's and the evaluator's physics).
 
 Action (normalised to [-1, 1]^6): ``p1, p2, r`` over the ranges of config/gripper.yaml
-and the grasp frame {G} expressed in the view frame {V} (the gripper frame when the image
-was taken): ``gx, gy`` (m) within +-``grasp_offset`` and ``gtheta`` (rad) within
-+-``grasp_rotation`` (config/learn.yaml, ``env``). q and the object's final y are not
-chosen: the palms close from fully open (q_max) until they touch, which fixes them (Eq. 6),
-and the closing squeeze settles the object into the local minimum of q(x, gamma).
+and the grasp frame {G} expressed in the observation's frame {C}
+(:mod:`fourpin.learn.observation`; {C} is the view frame {V}, the gripper frame when the
+image was taken, or its canonical frame centred and aligned on the object's image):
+``gx, gy`` (m) within +-``grasp_offset`` and ``gtheta`` (rad) within +-``grasp_rotation``
+(config/learn.yaml, ``env``). :func:`execute` takes the grasp pose already in {V}.
+q and the object's final y are not chosen: the palms close from fully open (q_max) until
+they touch, which fixes them (Eq. 6), and the closing squeeze settles the object into the
+local minimum of q(x, gamma).
 
 Deviation from the paper: it outputs joint targets tau1..tau6 of the UR5e; here the
 planar grasp pose in {V} is the output and the grasp node turns it into joint targets by
@@ -84,8 +87,9 @@ def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.n
 
     Descend with the palms open at q_max: a pin overlapping the object ends the grasp with
     reward ``-collision_penalty - sum(penetration)`` (m). Otherwise the palms close:
-    ``scorer.settle`` gives the settled (x, gamma), ``scorer.close`` q and y, and the reward
-    is Eq. 5 from ``scorer.evaluate``. ``scorer`` is the object's ``fourpin.gqs.GraspScorer``.
+    ``scorer.settle`` gives the settled (x, gamma), ``scorer.close`` q and y (where a palm
+    misses the object the palms close to q_min and the object keeps its y), and the
+    reward is Eq. 5 from ``scorer.evaluate``. ``scorer``: the object's ``gqs.GraspScorer``.
     """
     spec = spec or default_spec()
     p1, p2, r, gx, gy, gt = (float(v) for v in physical)
@@ -99,7 +103,10 @@ def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.n
                        params, (x, y, gamma))
     xs, gs = scorer.settle(p1, p2, r, x, gamma)
     q, ys = scorer.close(p1, p2, r, xs, gs)
-    params = GripperParams(p1, p2, float(q), r)
+    q_min = spec.ranges["q"][0]
+    if not np.isfinite(q):  # a palm misses: the palms close fully, the object stays put
+        q, ys = q_min, y
+    params = GripperParams(p1, p2, float(np.clip(q, q_min, q_open)), r)
     ev = scorer.evaluate(params, (float(xs), float(ys), float(gs)))
     return Outcome(float(ev.reward), bool(ev.form_closure), float(ev.gqs), False, params,
                    (float(xs), float(ys), float(gs)))

@@ -1,10 +1,15 @@
 """Top-view images of random objects at random poses from the in-hand camera (Sec. 4.3).
 
+Each sample: a random training object (``random_objects.training_set``) at a random
+pose in the view frame {V} (config ``view``), rendered by the configured camera at its
+resolution, then turned into the observation image by
+:class:`fourpin.learn.observation.Observer` (canonical centring/alignment, crop, resize).
+
 Layout on disk (``dataset.path`` of config/learn.yaml, under the git-ignored ``data/``):
 ``<path>`` is a uint8 ``.npy`` of shape (N, S, S, 3) written as a memmap (the paper's
 120,000 x 256 x 256 x 3 never has to fit in memory) and ``<path>.meta.npz`` holds, per
-image, ``object_ids`` (index into ``random_objects.training_set``) and ``view_poses``
-(x, y, gamma) of the object in the view frame {V} (m, rad). The meta file is written
+image, ``object_ids``, ``view_poses`` (x, y, gamma) of the object in {V} and ``frames``
+(x, y, theta) of the observation's frame {C} in {V} (m, rad). The meta file is written
 last, so a dataset without it is incomplete.
 """
 
@@ -15,12 +20,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
 from fourpin import config
 from fourpin import polygon as P
+from fourpin.learn.observation import Observer
 
 Renderer = Callable[[np.ndarray, np.ndarray], np.ndarray]
 RENDERERS = ("model", "pybullet")
@@ -32,12 +37,11 @@ def resolve(path: str | Path) -> Path:
     return p if p.is_absolute() else config.repo_root() / p
 
 
-def make_renderer(name: str, image_size: int) -> Renderer:
-    """Return ``render(poly, view_pose) -> uint8 (S, S, 3)`` for the named camera.
+def make_renderer(name: str) -> Renderer:
+    """Return ``render(poly, view_pose) -> uint8 RGB`` at the camera's resolution.
 
     ``model``: the reference rasteriser ``CameraModel.render_polygon`` (camera.yaml
-    intrinsics); ``pybullet``: the sim cell's in-hand camera. Images are rendered at the
-    camera's resolution and area-resized to ``image_size`` px.
+    intrinsics); ``pybullet``: the sim cell's in-hand camera.
     """
     if name not in RENDERERS:
         raise ValueError(f"unknown renderer '{name}', expected one of {RENDERERS}")
@@ -51,14 +55,15 @@ def make_renderer(name: str, image_size: int) -> Renderer:
         from fourpin.sim.camera import TopViewRenderer
 
         raw = TopViewRenderer(camera)
+    return raw
 
-    def render(poly: np.ndarray, pose: np.ndarray) -> np.ndarray:
-        img = raw(poly, np.asarray(pose, dtype=float))
-        if img.shape[:2] != (image_size, image_size):
-            img = cv2.resize(img, (image_size, image_size), interpolation=cv2.INTER_AREA)
-        return np.ascontiguousarray(img, dtype=np.uint8)
 
-    return render
+def make_observer(cfg: dict[str, Any]) -> Observer:
+    """The observation pipeline of ``cfg['dataset']`` (canonical, crop, image_size)."""
+    d = cfg["dataset"]
+    crop = d.get("crop")
+    return Observer(int(d["image_size"]), bool(d.get("canonical", False)),
+                    None if crop is None else float(crop))
 
 
 def sample_view_poses(polys: list[np.ndarray], ids: np.ndarray, view_cfg: dict[str, Any],
@@ -80,6 +85,7 @@ class Dataset:
     images: np.ndarray
     object_ids: np.ndarray
     view_poses: np.ndarray
+    frames: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -96,7 +102,8 @@ class Dataset:
         with np.load(meta_path) as m:
             meta = {k: m[k] for k in m.files}
         images = np.load(path, mmap_mode="r")
-        return cls(images, meta.pop("object_ids"), meta.pop("view_poses"), meta)
+        return cls(images, meta.pop("object_ids"), meta.pop("view_poses"), meta.pop("frames"),
+                   meta)
 
 
 def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True) -> Path:
@@ -115,16 +122,17 @@ def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True
     rng = np.random.default_rng(int(d["seed"]))
     ids = rng.permutation(np.arange(n) % len(polys))
     poses = sample_view_poses(polys, ids, cfg["view"], rng)
-    render = make_renderer(d["renderer"], size)
+    render, observe = make_renderer(d["renderer"]), make_observer(cfg)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_path.unlink(missing_ok=True)
     images = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
+    frames = np.zeros((n, 3))
     for i in tqdm(range(n), desc="render", unit="img", disable=not progress):
-        images[i] = render(polys[ids[i]], poses[i])
+        images[i], frames[i] = observe(render(polys[ids[i]], poses[i]))
     images.flush()
     del images
     tmp = Path(str(meta_path) + ".tmp.npz")
-    np.savez(tmp, object_ids=ids, view_poses=poses, image_size=size,
+    np.savez(tmp, object_ids=ids, view_poses=poses, frames=frames, image_size=size,
              n_objects=len(polys), seed=int(d["seed"]), renderer=str(d["renderer"]))
     tmp.replace(meta_path)
     return path

@@ -1,8 +1,9 @@
 """Gymnasium env of one grasp per episode, and the frozen-encoder observation wrapper.
 
-``GraspEnv`` observes the in-hand camera's top view (uint8 image) of an object drawn from
-a pool of pre-rendered (image, object, view pose) samples and takes the normalised grasp
-action of :mod:`fourpin.learn.action`; the reward is Eq. 5 of the executed grasp. Every
+``GraspEnv`` observes the observation image (:mod:`fourpin.learn.observation`) of an
+object's top view drawn from a pool of pre-rendered (image, frame {C}, object, view pose)
+samples and takes the normalised grasp action of :mod:`fourpin.learn.action`, whose grasp
+pose is read in {C}; the reward is Eq. 5 of the executed grasp. Every
 episode is one step (``terminated=True``). ``LatentObservation`` replaces the image by the
 frozen VAE encoder's posterior mean, the paper's observation.
 """
@@ -17,20 +18,28 @@ from gymnasium import spaces
 
 from fourpin.gripper import GripperSpec, default_spec
 from fourpin.learn.action import ActionScale, execute
+from fourpin.learn.observation import compose
 from fourpin.learn.vae import Encoder
 
 
 class Pool:
-    """Pre-rendered samples (image, object id, view pose) plus lazily cached GraspScorers."""
+    """Pre-rendered samples plus lazily cached GraspScorers.
 
-    def __init__(self, images: np.ndarray, object_ids: np.ndarray, view_poses: np.ndarray,
-                 polygons: list[np.ndarray]) -> None:
-        if not len(images) == len(object_ids) == len(view_poses) > 0:
-            raise ValueError("pool needs equally many (>0) images, object ids and view poses")
+    Per sample: observation ``images`` (uint8), ``frames`` (x, y, theta) of the image's
+    frame {C} in {V}, ``object_ids`` (into ``polygons``) and the object's ``view_poses``
+    (x, y, gamma) in {V} (m, rad).
+    """
+
+    def __init__(self, images: np.ndarray, frames: np.ndarray, object_ids: np.ndarray,
+                 view_poses: np.ndarray, polygons: list[np.ndarray]) -> None:
+        if not len(images) == len(frames) == len(object_ids) == len(view_poses) > 0:
+            raise ValueError("pool needs equally many (>0) images, frames, object ids and "
+                             "view poses")
         if int(np.max(object_ids)) >= len(polygons):
             raise ValueError(f"object id {int(np.max(object_ids))} has no polygon "
                              f"({len(polygons)} given)")
-        self.images, self.object_ids, self.view_poses = images, object_ids, view_poses
+        self.images, self.frames = images, frames
+        self.object_ids, self.view_poses = object_ids, view_poses
         self.polygons = polygons
         self._scorers: dict[int, Any] = {}
 
@@ -48,9 +57,9 @@ class Pool:
         if max_objects is not None and max_objects < n_obj:
             keep = np.flatnonzero(ds.object_ids < max_objects)
             n_obj = max_objects
-            return cls(ds.images[keep], ds.object_ids[keep], ds.view_poses[keep],
-                       training_set(n_obj))
-        return cls(ds.images, ds.object_ids, ds.view_poses, training_set(n_obj))
+            return cls(ds.images[keep], ds.frames[keep], ds.object_ids[keep],
+                       ds.view_poses[keep], training_set(n_obj))
+        return cls(ds.images, ds.frames, ds.object_ids, ds.view_poses, training_set(n_obj))
 
     def scorer(self, object_id: int) -> Any:
         """The object's ``GraspScorer`` (built on first use, then cached)."""
@@ -96,10 +105,12 @@ class GraspEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Execute the grasp on the current sample; the episode always terminates."""
-        oid = int(self.pool.object_ids[self.index])
-        out = execute(self.pool.scorer(oid), self.pool.polygons[oid],
-                      self.scale.to_physical(action), self.pool.view_poses[self.index],
-                      self.collision_penalty, self.gripper)
+        i = self.index
+        oid = int(self.pool.object_ids[i])
+        phys = self.scale.to_physical(action)
+        phys[3:] = compose(self.pool.frames[i], phys[3:])  # grasp pose {C} -> {V}
+        out = execute(self.pool.scorer(oid), self.pool.polygons[oid], phys,
+                      self.pool.view_poses[i], self.collision_penalty, self.gripper)
         info = {"form_closure": out.form_closure, "gqs": out.gqs, "collided": out.collided,
                 "object_id": oid, "index": self.index, "params": out.params.as_array(),
                 "pose": np.array(out.pose)}

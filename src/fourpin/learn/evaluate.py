@@ -33,7 +33,7 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
     rng = np.random.default_rng(int(cfg["evaluate"]["seed"]))
     ids = np.repeat(np.arange(len(polys)), k)
     poses = sample_view_poses(polys, ids, cfg["view"], rng)
-    render = make_renderer(cfg["dataset"]["renderer"], policy.encoder.image_size)
+    render = make_renderer(cfg["dataset"]["renderer"])
     pen = float(cfg["env"]["collision_penalty"])
     rows: dict[str, list[float]] = {n: [] for n in (
         "success", "reward", "collided", "plan_s", "rand_success", "rand_reward")}

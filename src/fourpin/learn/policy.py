@@ -1,11 +1,13 @@
 """Inference API of the learned grasp policy: RGB top view in, pre-grasp command out.
 
 ``GraspPolicy.load(path)`` reads the PPO policy (``models/policy.zip``), its sidecar
-``models/policy.json`` (VAE path, encoder input size, action ranges) and the VAE;
-``plan(rgb)`` resizes the image, encodes it (posterior mean) and takes the actor's mean
-action (deterministic). What it returns is the *commanded pre-grasp*, not the final grasp:
-the policy never sees the object's polygon, so q (and the object's final y) come from
-closing the real gripper with force (Eq. 6). ``PolicyGrasp.params.q`` is the opening to
+``models/policy.json`` (VAE path, observation pipeline, action ranges) and the VAE;
+``plan(rgb)`` turns the camera image into the observation (canonical centring/alignment,
+crop, resize: :mod:`fourpin.learn.observation`), encodes it (posterior mean), takes the
+actor's mean action (deterministic) and maps its grasp pose from {C} back to {V}.
+What it returns is the *commanded pre-grasp*, not the final grasp: the policy never sees
+the object's polygon, so q (and the object's final y) come from closing the real gripper
+with force (Eq. 6). ``PolicyGrasp.params.q`` is the opening to
 descend with (q_max) and ``grasp_in_view`` is the target pose of the gripper frame {G}
 expressed in the view frame {V} (the gripper frame when the image was taken).
 """
@@ -18,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 from stable_baselines3 import PPO
@@ -27,7 +28,8 @@ from fourpin import config
 from fourpin.gripper import GripperParams, GripperSpec, default_spec
 from fourpin.learn import vae
 from fourpin.learn.action import ActionScale
-from fourpin.learn.dataset import resolve
+from fourpin.learn.dataset import make_observer, resolve
+from fourpin.learn.observation import Observer, compose
 
 
 @dataclass(frozen=True)
@@ -51,16 +53,19 @@ def write_sidecar(policy_path: str | Path, cfg: dict[str, Any]) -> Path:
     """Write ``<policy>.json``: what :meth:`GraspPolicy.load` needs besides the weights."""
     side = Path(policy_path).with_suffix(".json")
     side.write_text(json.dumps({"vae": str(cfg["vae"]["path"]), "env": cfg["env"],
-                                "image_size": int(cfg["vae"]["image_size"])}, indent=1))
+                                "dataset": cfg["dataset"]}, indent=1))
     return side
 
 
 class GraspPolicy:
     """Frozen VAE encoder + PPO actor mean; see the module docstring for the output."""
 
-    def __init__(self, model: PPO, encoder: vae.Encoder, scale: ActionScale,
-                 spec: GripperSpec | None = None) -> None:
-        self.model, self.encoder, self.scale = model, encoder, scale
+    def __init__(self, model: PPO, encoder: vae.Encoder, observer: Observer,
+                 scale: ActionScale, spec: GripperSpec | None = None) -> None:
+        if observer.size != encoder.image_size:
+            raise ValueError(f"observation size {observer.size} px != encoder input "
+                             f"{encoder.image_size} px")
+        self.model, self.encoder, self.observer, self.scale = model, encoder, observer, scale
         self.spec = spec or default_spec()
         self.model.policy.set_training_mode(False)
 
@@ -74,36 +79,32 @@ class GraspPolicy:
             raise FileNotFoundError(f"no policy at {path}; run `fourpin train-policy`")
         side = path.with_suffix(".json")
         meta = json.loads(side.read_text()) if side.is_file() else {
-            "vae": cfg["vae"]["path"], "env": cfg["env"]}
-        vae_path = resolve(meta["vae"])
+            "vae": cfg["vae"]["path"], "env": cfg["env"], "dataset": cfg["dataset"]}
         model = PPO.load(path, device="cpu")
-        encoder = vae.Encoder(vae.load(vae_path)[0])
-        return cls(model, encoder, ActionScale.from_config(meta["env"]))
-
-    def preprocess(self, rgb: np.ndarray) -> np.ndarray:
-        """Area-resize an RGB uint8 image (any square size) to the encoder's input."""
-        img = np.asarray(rgb)
-        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
-            raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
-        n = self.encoder.image_size
-        if img.shape[:2] != (n, n):
-            img = cv2.resize(img, (n, n), interpolation=cv2.INTER_AREA)
-        return img
+        encoder = vae.Encoder(vae.load(resolve(meta["vae"]))[0])
+        return cls(model, encoder, make_observer(meta), ActionScale.from_config(meta["env"]))
 
     @torch.no_grad()
-    def act(self, rgb: np.ndarray) -> np.ndarray:
-        """The actor's mean action, normalised to [-1, 1]^6."""
-        z = torch.from_numpy(self.encoder(self.preprocess(rgb)))[None]
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """The actor's mean action (normalised to [-1, 1]^6) for an observation image."""
+        z = torch.from_numpy(self.encoder(observation))[None]
         a = self.model.policy._predict(z, deterministic=True)
         return np.clip(a.numpy()[0], -1.0, 1.0)
 
     def plan(self, rgb: np.ndarray) -> PolicyGrasp:
-        """Plan the pre-grasp for the camera's top view ``rgb`` (uint8 RGB)."""
+        """Plan the pre-grasp for the camera's top view ``rgb`` (uint8 RGB, camera size).
+
+        Raises ValueError for a bad image or (canonical observations) when it shows no
+        object.
+        """
         t0 = time.perf_counter()
-        p1, p2, r, gx, gy, gt = self.scale.to_physical(self.act(rgb))
+        obs, frame = self.observer(rgb)
+        p1, p2, r, gx, gy, gt = self.scale.to_physical(self.act(obs))
+        pose = compose(frame, (gx, gy, gt))
         q_open = self.spec.ranges["q"][1]
         return PolicyGrasp(GripperParams(float(p1), float(p2), q_open, float(r)),
-                           (float(gx), float(gy), float(gt)), time.perf_counter() - t0)
+                           (float(pose[0]), float(pose[1]), float(pose[2])),
+                           time.perf_counter() - t0)
 
     def physical_action(self, grasp: PolicyGrasp) -> np.ndarray:
         """(p1, p2, r, gx, gy, gtheta) of a planned grasp, as :func:`action.execute` takes."""

@@ -184,6 +184,7 @@ def train(cfg: dict[str, Any], progress: bool = True) -> dict[str, Any]:
     model = ConvVAE(vcfg)
     opt = torch.optim.Adam(model.parameters(), lr=float(v["lr"]))
     out = resolve(v["path"])
+    out.parent.mkdir(parents=True, exist_ok=True)
     ckpt = Path(str(out) + ".ckpt")
     state: dict[str, Any] = {"epoch": 0, "history": [], "wall_s": 0.0}
     if ckpt.is_file():

@@ -26,9 +26,11 @@ def projection_matrix(camera: CameraModel) -> list[float]:
     w, h, n, f = camera.width, camera.height, camera.near, camera.far
     m = np.zeros((4, 4))
     m[0, 0] = 2 * camera.fx / w
-    m[0, 2] = 1 - 2 * (camera.cx + 0.5) / w
+    # TinyRenderer samples pixel (i, j) at NDC corner offsets, not pixel centres: the
+    # half-pixel terms below put model pixel (u, v) on image column u, row v (measured)
+    m[0, 2] = 1 - 2 * camera.cx / w
     m[1, 1] = 2 * camera.fy / h
-    m[1, 2] = 2 * (camera.cy + 0.5) / h - 1
+    m[1, 2] = 2 * (camera.cy + 1) / h - 1
     m[2, 2] = -(f + n) / (f - n)
     m[2, 3] = -2 * f * n / (f - n)
     m[3, 2] = -1.0

@@ -150,10 +150,10 @@ class DisturbanceRig:
                                   physicsClientId=c)
             self.world.step()
             if k % check_every == 0:
-                dp, dg = _deviation(self.relative_pose(obj), ref)
+                dp, dg = deviation(self.relative_pose(obj), ref)
                 max_dp, max_dg = max(max_dp, dp), max(max_dg, dg)
         self.world.step(self.world.steps_for(float(d["settle_time"])))
-        dp, dg = _deviation(self.relative_pose(obj), ref)
+        dp, dg = deviation(self.relative_pose(obj), ref)
         held = bool(dp < float(d["threshold_position"]) and dg < float(d["threshold_angle"]))
         return TrialResult(held, (float(force[0]), float(force[1])), contacts, dp, dg,
                            max(max_dp, dp), max(max_dg, dg), tuple(float(v) for v in ref))
@@ -164,7 +164,7 @@ class DisturbanceRig:
         self.world.close()
 
 
-def _deviation(pose: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+def deviation(pose: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     """(planar distance m, |angle difference| rad) between two (x, y, gamma) poses."""
     dg = (pose[2] - ref[2] + np.pi) % (2 * np.pi) - np.pi
     return float(np.hypot(pose[0] - ref[0], pose[1] - ref[1])), float(abs(dg))

@@ -1,13 +1,15 @@
 """The four-pin gripper's joints in physics: p1, p2 (palm gears), q, r (belt centre axes).
 
-Eight prismatic URDF joints realise the four parameters the way the paper's four DC motors
-couple them: each palm gear spreads its pin pair symmetrically (pin joints = p/2 each),
-the belt carriages shift the palms by +-r/2 along x, and the centre axes move both palms
-by q/2 along +-y. Coupled joints get the same target every step (the gear or belt), and
-the centre axes are force-limited like DC motors: at most ``max_effort`` N per palm at
-``max_speed`` m/s (``config/gripper.yaml``), so a squeezed object can push them open.
-The spread and shift axes are stiff (not back-drivable through their reductions).
-Units: metres, newtons.
+Six prismatic URDF joints realise the four parameters the way the paper's four DC motors
+couple them: the two centre axes (palm1_q_joint, palm2_q_joint, at q/2 each) are coupled
+by the belt (a gear constraint keeps them equal) and force-limited like DC motors: at most
+``max_effort`` N per palm at ``max_speed`` m/s (``config/gripper.yaml``), so a squeezed
+object can push them open. Each pin slides along x on its palm (pin_i_joint = the pin's x
+in {G}); the palm gear (p) and the belt carriage (r) set the four slides together:
+x = r/2 -+ p1/2 on palm 1, -r/2 -+ p2/2 on palm 2. These axes are not back-drivable
+through their reductions: once a slide has reached its target its joint limits are
+closed on it, which PyBullet enforces as a hard constraint (a motor alone lets a light pin
+creep under a 20 N squeeze). Units: metres, newtons.
 """
 
 from __future__ import annotations
@@ -15,25 +17,30 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from fourpin.gripper import GripperParams, GripperSpec, default_spec
+from fourpin.gripper import GripperParams, GripperSpec, default_spec, pins_from_params
 from fourpin.sim.pybullet_world import World
 
-JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint", "palm1_r_joint", "palm2_r_joint",
+JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint",
                "pin1_joint", "pin2_joint", "pin3_joint", "pin4_joint")
 """The gripper's joints as listed in joint states (after the six UR5e joints)."""
 PIN_LINKS = ("pin1_link", "pin2_link", "pin3_link", "pin4_link")
 
 
+_LOCK_TOL = 1e-4  # m, a slide this close to its target gets its limits closed
+
+
 def joint_targets(params: GripperParams) -> np.ndarray:
-    """Joint positions (8,) in ``JOINT_NAMES`` order realising (p1, p2, q, r), metres."""
-    p1, p2, q, r = params.as_array()
-    return np.array([q / 2, q / 2, r / 2, r / 2, p1 / 2, p1 / 2, p2 / 2, p2 / 2])
+    """Joint positions (6,) in ``JOINT_NAMES`` order realising (p1, p2, q, r), metres."""
+    q = params.q
+    return np.concatenate([[q / 2, q / 2], pins_from_params(params.as_array())[:, 0]])
 
 
 def params_from_joints(j: np.ndarray) -> GripperParams:
-    """(p1, p2, q, r) from the 8 joint positions (coupled pairs averaged), metres."""
+    """(p1, p2, q, r) from the 6 joint positions, metres."""
     j = np.asarray(j, float)
-    return GripperParams(p1=j[4] + j[5], p2=j[6] + j[7], q=j[0] + j[1], r=j[2] + j[3])
+    x1, x2, x3, x4 = j[2:]
+    return GripperParams(p1=x2 - x1, p2=x4 - x3, q=j[0] + j[1],
+                         r=(x1 + x2) / 2 - (x3 + x4) / 2)
 
 
 class FourPinGripper:
@@ -52,7 +59,7 @@ class FourPinGripper:
         self.frame_link = links.index("gripper_frame")
         self.camera_link = links.index("camera_link")
         g = world.cfg["gripper"]
-        self.stiff_force = (float(g["shift_max_force"]), float(g["spread_max_force"]))
+        self.stiff_force = float(g["spread_max_force"])
         self.stiff_speed = float(g["spread_speed"])
         self.kp = float(g["position_gain"])
         self.set_pin_friction(float(world.cfg["friction"]["pin"]))
@@ -64,6 +71,8 @@ class FourPinGripper:
         pb.changeConstraint(self.belt, gearRatio=-1.0, maxForce=float(g["belt_max_force"]),
                             physicsClientId=c)
         self.max_effort = self.spec.max_effort
+        self._slide_target = self.joint_positions()[2:]
+        self._locked = np.zeros(4, bool)
         self.target = self.params()
 
     def set_pin_friction(self, mu: float) -> None:
@@ -72,17 +81,17 @@ class FourPinGripper:
             self.world.set_friction(self.body, link, mu)
 
     def joint_positions(self) -> np.ndarray:
-        """Measured joint positions (8,) in ``JOINT_NAMES`` order, metres."""
+        """Measured joint positions (6,) in ``JOINT_NAMES`` order, metres."""
         st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
         return np.array([s[0] for s in st])
 
     def joint_velocities(self) -> np.ndarray:
-        """Measured joint velocities (8,), m/s."""
+        """Measured joint velocities (6,), m/s."""
         st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
         return np.array([s[1] for s in st])
 
     def joint_efforts(self) -> np.ndarray:
-        """Applied joint forces (8,), N."""
+        """Applied joint forces (6,), N."""
         st = pb.getJointStates(self.body, self.joints, physicsClientId=self.world.client)
         return np.array([s[3] for s in st])
 
@@ -95,6 +104,7 @@ class FourPinGripper:
         for j, v in zip(self.joints, joint_targets(params)):
             pb.resetJointState(self.body, j, v, 0.0, physicsClientId=self.world.client)
         self.command(params)
+        self.update()
 
     def command(self, params: GripperParams, max_effort: float | None = None) -> None:
         """Drive towards (p1, p2, q, r); the centre motors push with at most ``max_effort`` N.
@@ -109,12 +119,34 @@ class FourPinGripper:
             raise ValueError(f"max_effort must be a positive force in N, got {max_effort}")
         self.target, self.max_effort = params, effort
         t = joint_targets(params)
-        forces = [effort, effort, *[self.stiff_force[0]] * 2, *[self.stiff_force[1]] * 4]
-        speeds = [self.spec.max_speed] * 2 + [self.stiff_speed] * 6
+        forces = [effort, effort] + [self.stiff_force] * 4
+        speeds = [self.spec.max_speed] * 2 + [self.stiff_speed] * 4
         for j, v, f, s in zip(self.joints, t, forces, speeds):
             pb.setJointMotorControl2(self.body, j, pb.POSITION_CONTROL, targetPosition=v,
                                      force=f, maxVelocity=s, positionGain=self.kp,
                                      velocityGain=1.0, physicsClientId=self.world.client)
+        cur = self.joint_positions()[2:]
+        moved = np.abs(t[2:] - self._slide_target) > 1e-9
+        self._slide_target = t[2:]
+        for k in np.nonzero(moved | ~self._locked)[0]:
+            # free the slide between where it is and where it goes (locked again on arrival)
+            self._set_limits(k, min(cur[k], t[2 + k]), max(cur[k], t[2 + k]))
+            self._locked[k] = False
+
+    def update(self) -> None:
+        """Close the limits of slides that reached their targets (call once per step)."""
+        if self._locked.all():
+            return
+        cur = self.joint_positions()[2:]
+        for k in np.nonzero(~self._locked)[0]:
+            if abs(cur[k] - self._slide_target[k]) < _LOCK_TOL:
+                self._set_limits(k, self._slide_target[k], self._slide_target[k])
+                self._locked[k] = True
+
+    def _set_limits(self, k: int, lo: float, hi: float) -> None:
+        """Joint limits of pin slide k (0..3), widened by 1 micrometre."""
+        pb.changeDynamics(self.body, self.joints[2 + k], jointLowerLimit=lo - 1e-6,
+                          jointUpperLimit=hi + 1e-6, physicsClientId=self.world.client)
 
     def frame_pose(self) -> np.ndarray:
         """World pose T_WG (4, 4) of the gripper frame {G}."""

@@ -1,0 +1,124 @@
+"""
+End-to-end test of the grasping cell: sim_node, gqs_node and grasp_node as processes.
+
+One full grasp through the graph (spawn, /fourpin/execute_grasp with the planner, lift,
+5 N disturbance) must hold the object; bad requests must get clear errors while the node
+keeps serving. Private ROS domain (``ROS_DOMAIN_ID`` + 2), discovery on loopback, bounded
+waits, processes always stopped.
+"""
+
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+import rclpy
+from fourpin_gqs.processes import Processes, executable
+from fourpin_policy.grasp_cell import format_table
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+from fourpin_msgs.msg import GraspResult
+from fourpin_msgs.srv import ExecuteGrasp, SpawnObject
+
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 2) % 232
+SIM_ARGS = ['-p', 'real_time_factor:=4.0', '-p', 'camera_rate:=10.0']
+
+
+class Graph:
+    """The test's client node, its executor and the node processes under test."""
+
+    def __init__(self, procs, node, executor):
+        """Bundle the processes, the client node and its executor; record grasp results."""
+        self.procs, self.node, self.executor = procs, node, executor
+        self.results = []
+        node.create_subscription(GraspResult, '/fourpin/grasp_result', self.results.append, 10)
+        self._clients = {}
+
+    def call(self, srv_type, name, request, timeout=120.0):
+        """Call a service and return its response; fail the test after ``timeout`` s."""
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
+        future = cli.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        self.procs.check()
+        assert future.done(), f'{name} did not answer within {timeout} s'
+        return future.result()
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory):
+    """Run the three nodes for the module's tests; stop them afterwards whatever happened."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    procs = Processes(tmp_path_factory.mktemp('cell'), env)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    node = rclpy.create_node('test_grasp_node', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        procs.start('fourpin_sim', 'sim_node', SIM_ARGS)
+        procs.start('fourpin_gqs', 'gqs_node')
+        procs.start('fourpin_policy', 'grasp_node', ['-p', 'method:=planner'])
+        yield Graph(procs, node, executor)
+    finally:
+        procs.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_one_grasp_through_the_graph_holds(graph):
+    """Spawn the cube, grasp it with the planner: held after the lift and under 5 N."""
+    spawn = graph.call(SpawnObject, '/sim/spawn_object',
+                       SpawnObject.Request(shape='cube', seed=0, random_pose=True))
+    assert spawn.success, spawn.message
+    res = graph.call(ExecuteGrasp, '/fourpin/execute_grasp',
+                     ExecuteGrasp.Request(method='planner', disturb=True, disturbance_n=5.0),
+                     timeout=240.0)
+    assert res.success, res.message
+    r = res.result
+    assert r.method == 'planner'
+    assert r.held, res.message
+    assert r.held_under_disturbance, res.message
+    assert r.disturbance_n == pytest.approx(5.0)
+    assert r.grasp.p1 > 0 and r.planning_time_s > 0
+    graph.executor.spin_once(timeout_sec=1.0)
+    assert any(m.held for m in graph.results)
+
+
+@pytest.mark.parametrize('fields, reason', [
+    ({'method': 'magic'}, 'method'),
+    ({'method': 'planner', 'disturb': True, 'disturbance_n': math.nan}, 'disturbance_n'),
+    ({'method': 'planner', 'disturb': True, 'disturbance_n': -1.0}, 'disturbance_n'),
+])
+def test_bad_requests_get_clear_errors(graph, fields, reason):
+    """Unknown methods and bad forces answer success false; grasp_node keeps serving."""
+    res = graph.call(ExecuteGrasp, '/fourpin/execute_grasp', ExecuteGrasp.Request(**fields))
+    assert not res.success and reason in res.message
+    graph.procs.check()
+
+
+def test_cell_refuses_unknown_objects():
+    """grasp_cell checks its arguments before starting any node."""
+    out = subprocess.run([str(executable('fourpin_policy', 'grasp_cell')),
+                          '--objects', 'H,blob'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and 'blob' in out.stderr
+
+
+def test_results_table_lists_every_trial():
+    """The cell's table has a row per trial and the success rates as a footer."""
+    rows = [{'object': 'H', 'seed': 0, 'ok': True, 'held': True, 'held_disturbed': False,
+             'planning_time_s': 0.012, 'message': 'ok'},
+            {'object': 'star', 'seed': 1, 'ok': True, 'held': False, 'held_disturbed': False,
+             'planning_time_s': 0.02, 'message': 'slipped'}]
+    table = format_table(rows, 5.0)
+    assert 'held 5 N' in table and 'star' in table and '12.0' in table
+    assert table.splitlines()[-1].split()[1:] == ['50%', '0%']
+
+
+if __name__ == '__main__':
+    sys.exit(pytest.main([__file__, '-v']))

@@ -1,0 +1,299 @@
+"""
+sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node.
+
+Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time. Publishes
+``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
+camera) and ``/joint_states`` (the six UR5e joints, then the gripper's) at their own
+rates, and ``/clock``; every header stamp is simulated time. Follows
+``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
+driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``.
+The current object's name is latched on ``/sim/object``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from fourpin_gqs.conversions import camera_info_msg, image_to_msg, polygon_to_msg
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from fourpin import random_objects, shapes
+from fourpin.gripper import GripperParams
+from fourpin.sim import ur5e
+from fourpin.sim.cell import GraspCell
+from fourpin.sim.objects import frame_pose
+from fourpin_msgs.msg import GripperCommand
+from fourpin_msgs.srv import Disturb, SpawnObject
+
+CAMERA_FRAME = 'camera_link'
+LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
+
+
+def _range(lo: float, hi: float, text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, floating_point_range=[
+        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+
+
+def sim_stamp(seconds: float) -> Time:
+    """Convert simulated time (s) to a ROS ``builtin_interfaces/Time``."""
+    sec = int(seconds)
+    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+
+def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Convert a JointTrajectory (any joint order, positions only) to UR5e-ordered arrays.
+
+    Returns (times (K,) s from now, positions (K, 6) rad in ``ur5e.JOINT_NAMES`` order).
+    The arm's ``current`` positions become the point at t = 0 when the first point lies
+    later (the UR driver starts from where the arm is). Raises ValueError for missing
+    joints, no points or a point with the wrong number of positions.
+    """
+    names = list(msg.joint_names)
+    missing = [n for n in ur5e.JOINT_NAMES if n not in names]
+    if missing:
+        raise ValueError(f"trajectory lacks joints {', '.join(missing)}")
+    if not msg.points:
+        raise ValueError('trajectory has no points')
+    order = [names.index(n) for n in ur5e.JOINT_NAMES]
+    pos, times = [], []
+    for k, p in enumerate(msg.points):
+        if len(p.positions) != len(names):
+            raise ValueError(f'point {k} has {len(p.positions)} positions for '
+                             f'{len(names)} joints')
+        pos.append(np.asarray(p.positions, dtype=float)[order])
+        times.append(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec)
+    times_a, pos_a = np.array(times), np.array(pos)
+    if times_a[0] > 0:
+        times_a, pos_a = np.r_[0.0, times_a], np.vstack([current, pos_a])
+    return times_a, pos_a
+
+
+class SimNode(Node):
+    """Runs the cell and bridges it to the UR driver's and the gripper's ROS interface."""
+
+    def __init__(self) -> None:
+        """Declare parameters, build the cell, create publishers, timers, services."""
+        super().__init__('sim_node')
+        self.declare_parameter('real_time_factor', 1.0, _range(
+            1.0, 100.0, 'Simulated seconds per wall second (>= 1: real time or faster).'))
+        self.declare_parameter('step_rate', 100.0, _range(
+            10.0, 1000.0, 'Physics timer rate, Hz of wall time.'))
+        self.declare_parameter('camera_rate', 30.0, _range(
+            0.0, 120.0, 'Camera image rate, Hz of wall time (0: no images).'))
+        self.declare_parameter('joint_state_rate', 50.0, _range(
+            1.0, 500.0, 'Joint state rate, Hz of wall time.'))
+        self.declare_parameter('seed', 0, ParameterDescriptor(
+            description='Seed of the initial object pose.',
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
+        self.declare_parameter('initial_object', 'H', ParameterDescriptor(
+            description="Shape spawned at start-up (a name of fourpin.shapes; '' for none)."))
+
+        self.cell = GraspCell()
+        self._behind_warned = False
+        self._object_name = ''
+        obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._image_pub = self.create_publisher(Image, '/camera/image_raw',
+                                                qos_profile_sensor_data)
+        self._info_pub = self.create_publisher(CameraInfo, '/camera/camera_info',
+                                               qos_profile_sensor_data)
+        self._joint_pub = self.create_publisher(JointState, '/joint_states', 10)
+        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self._object_pub = self.create_publisher(String, '/sim/object', obj_qos)
+        self.create_subscription(JointTrajectory,
+                                 '/scaled_joint_trajectory_controller/joint_trajectory',
+                                 self._on_trajectory, 10)
+        self.create_subscription(GripperCommand, '/fourpin_gripper/command',
+                                 self._on_gripper, 10)
+        self.create_service(SpawnObject, '/sim/spawn_object', self._on_spawn)
+        self.create_service(Disturb, '/sim/disturb', self._on_disturb)
+
+        cam = self.cell.camera_model()
+        self._info = camera_info_msg(cam.K, cam.width, cam.height, frame_id=CAMERA_FRAME)
+        self._wall0, self._sim0 = time.monotonic(), self.cell.time
+        self.create_timer(1.0 / self.get_parameter('step_rate').value, self._on_step)
+        self.create_timer(1.0 / self.get_parameter('joint_state_rate').value,
+                          self._publish_joints)
+        rate = self.get_parameter('camera_rate').value
+        if rate > 0:
+            self.create_timer(1.0 / rate, self._publish_camera)
+        first = self.get_parameter('initial_object').value
+        if first:
+            res = self._on_spawn(SpawnObject.Request(shape=first, random_pose=True,
+                                                     seed=self.get_parameter('seed').value),
+                                 SpawnObject.Response())
+            if not res.success:
+                self.get_logger().error(f'initial object: {res.message}')
+        self.get_logger().info('cell running')
+
+    # --- time -----------------------------------------------------------------------
+    def _on_step(self) -> None:
+        """Advance physics to real_time_factor x the wall time elapsed since the last sync."""
+        rtf = self.get_parameter('real_time_factor').value
+        target = self._sim0 + rtf * (time.monotonic() - self._wall0)
+        dt = self.cell.world.time_step
+        n = int((target - self.cell.time) / dt)
+        cap = max(1, int(0.25 * rtf / dt))  # never more than a quarter second of work
+        if n > cap:
+            if not self._behind_warned:
+                self.get_logger().warn(f'physics cannot keep {rtf:g}x real time; running slower')
+                self._behind_warned = True
+            self._wall0, self._sim0 = time.monotonic(), self.cell.time + cap * dt
+            n = cap
+        if n > 0:
+            self.cell.step(n)
+            self._clock_pub.publish(Clock(clock=sim_stamp(self.cell.time)))
+
+    def _resync(self) -> None:
+        """Restart real-time pacing after a service advanced the physics by itself."""
+        self._wall0, self._sim0 = time.monotonic(), self.cell.time
+
+    # --- outputs --------------------------------------------------------------------
+    def _publish_joints(self) -> None:
+        js = self.cell.joint_state()
+        msg = JointState(name=list(js.names), position=js.positions.tolist(),
+                         velocity=js.velocities.tolist(), effort=js.efforts.tolist())
+        msg.header.stamp = sim_stamp(self.cell.time)
+        self._joint_pub.publish(msg)
+
+    def _publish_camera(self) -> None:
+        stamp = sim_stamp(self.cell.time)
+        self._image_pub.publish(image_to_msg(self.cell.camera_image(), stamp, CAMERA_FRAME))
+        self._info.header.stamp = stamp
+        self._info_pub.publish(self._info)
+
+    # --- commands -------------------------------------------------------------------
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            times, pos = trajectory_from_msg(msg, self.cell.arm.joint_positions())
+            self.cell.follow_trajectory(ur5e.JOINT_NAMES, times, pos)
+        except ValueError as e:
+            self.get_logger().warn(f'rejected joint trajectory: {e}')
+
+    def _on_gripper(self, msg: GripperCommand) -> None:
+        try:
+            GripperParams(msg.p1, msg.p2, msg.q, msg.r).validate()
+            if not math.isfinite(msg.max_effort):
+                raise ValueError(f'max_effort is not finite: {msg.max_effort}')
+            effort = msg.max_effort if msg.max_effort > 0 else None
+            self.cell.command_gripper(msg.p1, msg.p2, msg.q, msg.r, effort)
+        except ValueError as e:
+            self.get_logger().warn(f'rejected gripper command: {e}')
+
+    # --- services -------------------------------------------------------------------
+    def _on_spawn(self, req: SpawnObject.Request,
+                  res: SpawnObject.Response) -> SpawnObject.Response:
+        def work() -> str:
+            if req.shape:
+                poly, name = shapes.get(req.shape), req.shape
+            else:
+                poly, name = random_objects.generate(req.seed), f'random_{req.seed}'
+            pose = None
+            if not req.random_pose:
+                if not all(math.isfinite(v) for v in (req.x, req.y, req.yaw)):
+                    raise ValueError(f'pose is not finite: x={req.x} y={req.y} yaw={req.yaw}')
+                self._check_on_table(req.x, req.y)
+                pose = (req.x, req.y, req.yaw)
+            self.cell.spawn_object(poly, pose, np.random.default_rng(req.seed))
+            pose = self.cell.object_world_pose()
+            res.object_name, res.polygon = name, polygon_to_msg(poly)
+            res.x, res.y, res.yaw = (float(v) for v in pose)
+            self._object_name = name
+            self._object_pub.publish(String(data=name))
+            return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
+        return self._serve('/sim/spawn_object', work, res)
+
+    def _lifted_by(self) -> float:
+        """Height (m) of the object's base above the table top."""
+        top = frame_pose(self.cell.world, self.cell.object)[2, 3]
+        return float(top - self.cell.object.height)
+
+    def _check_on_table(self, x: float, y: float) -> None:
+        """Raise ValueError when (x, y) m in {W} is off the table top."""
+        t = self.cell.world.cfg['table']
+        (cx, cy), (sx, sy) = t['centre_xy'], t['size'][:2]
+        if abs(x - cx) > sx / 2 or abs(y - cy) > sy / 2:
+            raise ValueError(f'pose x={x:.3f} y={y:.3f} m is off the table '
+                             f'(x in [{cx - sx / 2:.2f}, {cx + sx / 2:.2f}], '
+                             f'y in [{cy - sy / 2:.2f}, {cy + sy / 2:.2f}] m)')
+
+    def _on_disturb(self, req: Disturb.Request, res: Disturb.Response) -> Disturb.Response:
+        def work() -> str:
+            lo, hi, dur = req.force_min, req.force_max, req.duration
+            if not all(math.isfinite(v) for v in (lo, hi, dur)):
+                raise ValueError('force_min, force_max and duration must be finite')
+            if not 0.0 <= lo <= hi <= 100.0:
+                raise ValueError(f'need 0 <= force_min <= force_max <= 100 N, got {lo}, {hi}')
+            if not 0.0 < dur <= 60.0:
+                raise ValueError(f'duration must be in (0, 60] s, got {dur}')
+            if self.cell.object is None:
+                raise ValueError('no object spawned')
+            lift = self._lifted_by()
+            if lift < LIFTED:
+                raise ValueError(f'nothing is grasped: the object is {1e3 * lift:.1f} mm '
+                                 'above the table')
+            rng = np.random.default_rng(req.seed)
+            res.force = float(copy.deepcopy(rng).uniform(lo, hi))  # the cell draws it first
+            before = self.cell.object_pose_in_gripper()
+            held = self.cell.disturb((lo, hi), rng, dur)
+            after = self.cell.object_pose_in_gripper()
+            res.displacement = float(np.hypot(*(after[:2] - before[:2])))
+            res.rotation = float(abs((after[2] - before[2] + np.pi) % (2 * np.pi) - np.pi))
+            res.held = bool(held and self._lifted_by() >= LIFTED)
+            return (f'held={res.held} after {res.force:.2f} N for {dur:g} s: moved '
+                    f'{1e3 * res.displacement:.2f} mm, {math.degrees(res.rotation):.2f} deg')
+        return self._serve('/sim/disturb', work, res)
+
+    def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
+        """Run a request: success + message, or success false + the reason; never raise."""
+        try:
+            res.message = work()
+            res.success = True
+        except ValueError as e:
+            res.success, res.message = False, str(e)
+            self.get_logger().warn(f'{name}: {e}')
+        except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
+            res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
+            self.get_logger().error(f'{name}: {traceback.format_exc()}')
+        self._resync()
+        return res
+
+    def destroy_node(self) -> None:
+        """Release the physics client with the node."""
+        self.cell.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run sim_node until Ctrl-C or shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,188 @@
+"""
+End-to-end tests of sim_node: a real process, real DDS, topics and services from this test.
+
+The node runs on a private ROS domain (``ROS_DOMAIN_ID`` + 0) with discovery on loopback;
+every wait is bounded and the node is always stopped.
+"""
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from fourpin_gqs.conversions import msg_to_image, msg_to_polygon
+from fourpin_gqs.processes import Processes
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from fourpin.gripper import default_spec
+from fourpin.sim import gripper as sim_gripper
+from fourpin.sim import ur5e
+from fourpin.vision.camera import CameraModel
+from fourpin_msgs.msg import GripperCommand
+from fourpin_msgs.srv import Disturb, SpawnObject
+
+DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '100')) % 232
+CAMERA_RATE = 10.0  # Hz
+
+
+class Graph:
+    """The test's node (subscriptions keep the latest messages) and the sim process."""
+
+    def __init__(self, procs, node, executor):
+        """Subscribe to the sim's outputs."""
+        self.procs, self.node, self.executor = procs, node, executor
+        self.images, self.infos, self.joints = [], [], []
+        node.create_subscription(Image, '/camera/image_raw', self.images.append,
+                                 qos_profile_sensor_data)
+        node.create_subscription(CameraInfo, '/camera/camera_info', self.infos.append,
+                                 qos_profile_sensor_data)
+        node.create_subscription(JointState, '/joint_states', self.joints.append, 10)
+        self.trajectory = node.create_publisher(
+            JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
+        self.gripper = node.create_publisher(GripperCommand, '/fourpin_gripper/command', 10)
+        self._clients = {}
+
+    def spin_until(self, done, timeout):
+        """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.procs.check()
+            if done():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return bool(done())
+
+    def call(self, srv_type, name, request, timeout=60.0):
+        """Call a service and return its response; fail the test after ``timeout`` s."""
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
+        future = cli.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        self.procs.check()
+        assert future.done(), f'{name} did not answer within {timeout} s'
+        return future.result()
+
+    def joint_positions(self, names):
+        """Latest positions of the named joints."""
+        msg = self.joints[-1]
+        pos = dict(zip(msg.name, msg.position, strict=True))
+        return np.array([pos[n] for n in names])
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory):
+    """Run sim_node for the module's tests; stop it afterwards whatever happened."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    procs = Processes(tmp_path_factory.mktemp('sim_node'), env)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    node = rclpy.create_node('test_sim_node', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={CAMERA_RATE}'])
+        g = Graph(procs, node, executor)
+        assert g.spin_until(lambda: g.joints and g.images, 90.0), 'sim_node published nothing'
+        yield g
+    finally:
+        procs.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_camera_image_shape_and_rate(graph):
+    """256x256 rgb8 images arrive at about the configured rate, with matching intrinsics."""
+    cam = CameraModel.from_config()
+    graph.images.clear()
+    graph.spin_until(lambda: False, 3.0)
+    n = len(graph.images)
+    # A loose bound: the rate parameter is honoured (not a speed test; see bench/).
+    assert 0.4 * 3.0 * CAMERA_RATE <= n <= 1.6 * 3.0 * CAMERA_RATE + 1
+    rgb = msg_to_image(graph.images[-1])
+    assert rgb.shape == (cam.height, cam.width, 3)
+    assert graph.images[-1].encoding == 'rgb8'
+    assert graph.infos and np.allclose(np.reshape(graph.infos[-1].k, (3, 3)), cam.K)
+
+
+def test_joint_states_list_arm_then_gripper(graph):
+    """/joint_states names the six UR5e joints first, then the gripper's."""
+    names = list(graph.joints[-1].name)
+    assert names[:6] == list(ur5e.JOINT_NAMES)
+    assert set(sim_gripper.JOINT_NAMES) <= set(names[6:])
+
+
+def test_spawn_named_and_random_objects(graph):
+    """/sim/spawn_object places a named shape or a seeded random one and reports it."""
+    res = graph.call(SpawnObject, '/sim/spawn_object',
+                     SpawnObject.Request(shape='cross', seed=3, random_pose=True))
+    assert res.success, res.message
+    assert res.object_name == 'cross' and len(msg_to_polygon(res.polygon)) >= 4
+    res2 = graph.call(SpawnObject, '/sim/spawn_object',
+                      SpawnObject.Request(shape='', seed=7, random_pose=True))
+    assert res2.success, res2.message
+    assert res2.object_name != 'cross'
+
+
+@pytest.mark.parametrize('request_fields, reason', [
+    ({'shape': 'blob', 'random_pose': True}, 'blob'),
+    ({'shape': 'H', 'x': math.nan, 'y': 0.0}, 'finite'),
+    ({'shape': 'H', 'x': 5.0, 'y': 5.0}, 'table'),
+])
+def test_bad_spawn_requests_get_clear_errors(graph, request_fields, reason):
+    """Unknown shapes, NaN and off-table poses are refused; the node keeps serving."""
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(**request_fields))
+    assert not res.success and reason in res.message
+    ok = graph.call(SpawnObject, '/sim/spawn_object',
+                    SpawnObject.Request(shape='H', seed=1, random_pose=True))
+    assert ok.success, ok.message
+
+
+@pytest.mark.parametrize('request_fields', [
+    {'force_min': 3.0, 'force_max': 1.0, 'duration': 1.0},
+    {'force_min': math.nan, 'force_max': 1.0, 'duration': 1.0},
+    {'force_min': 0.0, 'force_max': 1.0, 'duration': -1.0},
+])
+def test_bad_disturb_requests_get_clear_errors(graph, request_fields):
+    """Invalid force ranges and durations answer success false with a reason."""
+    res = graph.call(Disturb, '/sim/disturb', Disturb.Request(**request_fields))
+    assert not res.success and res.message
+
+
+def test_arm_follows_a_joint_trajectory(graph):
+    """A JointTrajectory on the UR driver's topic moves the arm to its last point."""
+    start = graph.joint_positions(ur5e.JOINT_NAMES)
+    goal = start + np.array([0.1, -0.05, 0.05, 0.0, 0.0, 0.2])
+    msg = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
+    msg.points.append(JointTrajectoryPoint(positions=goal.tolist()))
+    msg.points[-1].time_from_start.sec = 1
+    graph.trajectory.publish(msg)
+    assert graph.spin_until(lambda: np.abs(graph.joint_positions(ur5e.JOINT_NAMES)
+                                           - goal).max() < 0.01, 30.0)
+
+
+def test_gripper_follows_commands_and_ignores_bad_ones(graph):
+    """A valid GripperCommand sets p1, p2, r and q; an out-of-range one changes nothing."""
+    spec = default_spec()
+    q_open = spec.ranges['q'][1]
+    graph.gripper.publish(GripperCommand(p1=0.03, p2=0.05, q=q_open, r=0.01, max_effort=0.0))
+
+    def params():
+        return sim_gripper.params_from_joints(graph.joint_positions(sim_gripper.JOINT_NAMES))
+
+    def reached():
+        p = params()
+        return np.allclose([p.p1, p.p2, p.q, p.r], [0.03, 0.05, q_open, 0.01], atol=1e-3)
+    assert graph.spin_until(reached, 30.0)
+    graph.gripper.publish(GripperCommand(p1=0.5, p2=0.05, q=q_open, r=0.01, max_effort=0.0))
+    graph.gripper.publish(GripperCommand(p1=math.nan, p2=0.05, q=q_open, r=0.01))
+    graph.spin_until(lambda: False, 1.0)
+    assert reached()

@@ -1,0 +1,337 @@
+"""Table 2 of the paper: ``fourpin table2 [--objects N] [--trials K] --method planner|policy``.
+
+Each of ``N`` held-out random objects (``random_objects.test_set``, default 100) gets ``K``
+trials (default 5) in the PyBullet cell (:class:`fourpin.sim.cell.GraspCell`), the same
+sequence as the ROS ``grasp_node``:
+
+1. the object is spawned at a seeded random pose in the workspace;
+2. **locate**: the gripper goes to a search pose ``search_height`` above the workspace
+   centre, the cross-section is recovered from the camera image and its centroid put in
+   {W};
+3. **view**: the camera goes ``view_distance`` (config/camera.yaml) above that centroid
+   and takes the top view the methods plan from;
+4. **plan**: ``planner``: the cross-section recovered from the view image
+   (:func:`fourpin.vision.contour.polygon_from_image`), then
+   :func:`fourpin.planner.plan` (timed); ``policy``: image in, grasp out by
+   :meth:`fourpin.learn.policy.GraspPolicy.plan` (timed);
+5. **execute**: :meth:`GraspCell.execute_grasp` (arm approach, p1/p2/r set, palms closed
+   with the force limit, contacts checked, lift);
+6. **hold**: no force for the disturbance duration (config/sim.yaml, 5 s); the object must
+   stay within the disturbance thresholds relative to {G} (2 mm, 2 deg): success
+   *without disturbance*;
+7. **disturb**: a constant planar force of ``--force`` N (default exactly 5 N) in a random
+   direction for the same duration; still within the thresholds: success *with 5 N*;
+8. optionally (``--beyond F ...``), larger forces in increasing order, each in a fresh
+   random direction for the same duration, on the same grasp: the success-vs-disturbance
+   curve beyond the table's column (does not change the 5 N result).
+
+Trial seeds are ``(seed, object, trial)``, so both methods see the same object poses and
+forces. Planning time is the mean wall time of step 4's timed call. The result prints
+beside the paper's rows; ``--json`` prints one JSON object with ``success_rate``,
+``success_rate_5n`` and ``planning_time_s`` (the contract), ``--out`` also writes it.
+Units: m, rad, N, s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+METHODS = ("planner", "policy")
+SEARCH_HEIGHT = 0.45  # m, {G} above the table in the locating view (sees the whole workspace)
+
+# Table 2 of the paper: rates as fractions, planning time in s.
+PAPER_ROWS: dict[str, dict[str, Any]] = {
+    "[12] synthetic": {"objects": 12, "grasps": 60, "success": 57, "success_5n": 54,
+                       "success_rate": 0.950, "success_rate_5n": 0.900,
+                       "planning_time_s": 12.0},
+    "paper VAE+PPO": {"objects": 100, "grasps": 500, "success": 472, "success_5n": 424,
+                      "success_rate": 0.944, "success_rate_5n": 0.848,
+                      "planning_time_s": 3.1},
+}
+
+
+@dataclass(frozen=True)
+class Trial:
+    """Outcome of one Table 2 trial (times in s)."""
+
+    object: int
+    trial: int
+    planned: bool              # the method produced a grasp
+    grasped: bool              # execute_grasp: all pins touched, lifted, held in the lift
+    held: bool                 # ... and held still without force (success, no disturbance)
+    held_5n: bool              # ... and held under the disturbance force
+    held_beyond: tuple[bool, ...]  # ... and held under each larger ``beyond`` force
+    planning_time_s: float
+    failure: str               # "" on full success, else the first stage that failed
+    message: str
+
+
+class Runner:
+    """One cell (and, for ``policy``, one loaded policy) that runs trials."""
+
+    def __init__(self, method: str, policy_path: str | None = None) -> None:
+        """Build the cell; load the policy (``models/policy.zip`` by default) if needed."""
+        from fourpin.sim.cell import GraspCell
+
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.method = method
+        self.policy = None
+        if method == "policy":
+            from fourpin.learn.policy import GraspPolicy
+
+            self.policy = GraspPolicy.load(policy_path)
+        self.cell = GraspCell()
+
+    def _locate(self) -> np.ndarray:
+        """World (x, y) of the object's area centroid, from the high search view."""
+        from fourpin import polygon as P
+        from fourpin.sim.pybullet_world import FLIP_X, translation
+        from fourpin.vision.contour import polygon_from_image
+
+        cell = self.cell
+        area = cell.cfg["objects"]["spawn_area"]
+        top = float(cell.world.objects_cfg["height"])
+        cell.gripper.command(cell.open_params())
+        cell.move_gripper(translation(float(np.mean(area["x"])), float(np.mean(area["y"])),
+                                      SEARCH_HEIGHT) @ FLIP_X)
+        depth = SEARCH_HEIGHT - top
+        poly = polygon_from_image(cell.camera_image(), cell.camera_model(), depth=depth)
+        c = P.centroid(poly)
+        return (cell.gripper_pose() @ np.array([c[0], c[1], depth, 1.0]))[:2]
+
+    def _plan(self, rgb: np.ndarray) -> tuple[Any, tuple[float, float, float], float] | None:
+        """(params, object-frame pose in {G}, planning time s) for the view image, or None.
+
+        The returned pose is that of the view frame (``GraspCell.view_frame``) in {G}.
+        """
+        if self.method == "planner":
+            from fourpin.planner import plan
+            from fourpin.vision.contour import polygon_from_image
+
+            poly = polygon_from_image(rgb, self.cell.camera_model())
+            t0 = time.perf_counter()
+            g = plan(poly)
+            dt = time.perf_counter() - t0
+            return None if g is None else (g.params, g.pose, dt)
+        g = self.policy.plan(rgb)
+        return g.params, _inverse_planar(g.grasp_in_view), float(g.planning_time_s)
+
+    def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
+              beyond: tuple[float, ...] = ()) -> Trial:
+        """Run trial ``k`` of object ``index`` (polygon ``poly``) with ``force`` N, then
+        the ``beyond`` forces (N, increasing)."""
+        cell = self.cell
+        cell.reset()
+        cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
+        forces = np.random.default_rng([seed, index, k, 1])
+
+        def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
+                 grasped: bool = False, held: bool = False) -> Trial:
+            return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond), t,
+                         stage, msg)
+
+        try:
+            cell.move_to_view(*self._locate())
+            planned = self._plan(cell.camera_image())
+        except ValueError as e:               # no object seen / invalid recovered contour
+            return fail("vision", str(e))
+        if planned is None:
+            return fail("no_grasp", "the planner found no form-closure grasp")
+        params, pose, dt = planned
+        try:
+            out = cell.execute_grasp(params, pose, cell.view_frame())
+        except ValueError as e:               # unreachable or out-of-range grasp
+            return fail("execute", str(e), dt, planned=True)
+        if not out.success:
+            stage = ("contacts" if not all(out.contacts) else
+                     "lift" if not out.lifted else "slip")
+            return fail(stage, out.message, dt, planned=True)
+        if not cell.disturb(force_range=(0.0, 0.0), rng=forces):
+            return fail("hold", "moved without force", dt, planned=True, grasped=True)
+        if not cell.disturb(force_range=(force, force), rng=forces):
+            return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
+                        grasped=True, held=True)
+        held_beyond, still = [], True
+        for f in beyond:
+            still = still and cell.disturb(force_range=(f, f), rng=forces)
+            held_beyond.append(still)
+        return Trial(index, k, True, True, True, True, tuple(held_beyond), dt, "",
+                     out.message)
+
+    def close(self) -> None:
+        """Release the cell."""
+        self.cell.close()
+
+
+def _inverse_planar(pose: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Inverse of a planar pose (x, y, theta): {A} in {B} -> {B} in {A} (m, rad)."""
+    x, y, t = (float(v) for v in pose)
+    c, s = np.cos(t), np.sin(t)
+    return -c * x - s * y, s * x - c * y, -t
+
+
+# One runner per worker process, built by the pool's initializer.
+_RUNNER: Runner | None = None
+
+
+def _init_worker(method: str, policy_path: str | None) -> None:
+    global _RUNNER
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    _RUNNER = Runner(method, policy_path)
+
+
+def _object_trials(poly: np.ndarray, index: int, trials: int, seed: int, force: float,
+                   beyond: tuple[float, ...]) -> list[Trial]:
+    """All trials of one object in this worker's runner."""
+    assert _RUNNER is not None
+    return [_RUNNER.trial(poly, index, k, seed, force, beyond) for k in range(trials)]
+
+
+def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
+        workers: int = 1, policy_path: str | None = None, progress: bool = True,
+        beyond: tuple[float, ...] = ()) -> dict[str, Any]:
+    """Run Table 2 for ``method``; return the JSON-able result (module docstring)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if objects < 1 or objects > 100 or trials < 1:
+        raise ValueError(f"need 1 <= objects <= 100 and trials >= 1, got {objects}, {trials}")
+    if not np.isfinite(force) or force < 0:
+        raise ValueError(f"force must be a non-negative number of newtons, got {force}")
+    beyond = tuple(float(f) for f in beyond)
+    if any(not np.isfinite(f) for f in beyond) or list(beyond) != sorted(set(beyond)) or (
+            beyond and beyond[0] <= force):
+        raise ValueError(f"beyond forces must be increasing and larger than {force} N, "
+                         f"got {beyond}")
+    if workers < 1:
+        raise ValueError(f"workers must be positive, got {workers}")
+    from fourpin.random_objects import test_set
+
+    polys = test_set(objects)
+    t0 = time.monotonic()
+    bar = tqdm(total=objects * trials, desc=f"table2 {method}", unit="trial",
+               disable=not progress)
+    results: list[Trial] = []
+    if workers == 1:
+        _init_worker(method, policy_path)
+        try:
+            for i in range(objects):
+                results += _object_trials(polys[i], i, trials, seed, force, beyond)
+                bar.update(trials)
+        finally:
+            _RUNNER.close()
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                                 initializer=_init_worker,
+                                 initargs=(method, policy_path)) as pool:
+            futures = [pool.submit(_object_trials, polys[i], i, trials, seed, force, beyond)
+                       for i in range(objects)]
+            for f in futures:
+                results += f.result()
+                bar.update(trials)
+    bar.close()
+    return summarise(method, results, objects, trials, seed, force, workers,
+                     time.monotonic() - t0, beyond)
+
+
+def summarise(method: str, results: list[Trial], objects: int, trials: int, seed: int,
+              force: float, workers: int, wall_s: float,
+              beyond: tuple[float, ...] = ()) -> dict[str, Any]:
+    """The Table 2 JSON object of a list of trials."""
+    n = len(results)
+    held = sum(t.held for t in results)
+    held_f = sum(t.held_5n for t in results)
+    times = np.array([t.planning_time_s for t in results if np.isfinite(t.planning_time_s)])
+    return {
+        "method": method, "objects": objects, "trials": trials, "grasps": n, "seed": seed,
+        "force_n": force,
+        "success_rate": held / n, "success_rate_5n": held_f / n,
+        "successes": held, "successes_5n": held_f,
+        "planning_time_s": float(times.mean()) if times.size else None,
+        "planning_time_max_s": float(times.max()) if times.size else None,
+        "planned_rate": sum(t.planned for t in results) / n,
+        "by_force": [{"force_n": 0.0, "success_rate": held / n},
+                     {"force_n": force, "success_rate": held_f / n}]
+        + [{"force_n": f, "success_rate": sum(t.held_beyond[j] for t in results) / n}
+           for j, f in enumerate(beyond)],
+        "failures": dict(Counter(t.failure for t in results if t.failure)),
+        "paper": PAPER_ROWS,
+        "wall_s": wall_s, "workers": workers,
+        "machine": {"cpu": platform.processor() or platform.machine(),
+                    "cores": os.cpu_count(), "python": platform.python_version()},
+        "timestamp": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "per_trial": [asdict(t) for t in results],
+    }
+
+
+def format_table(res: dict[str, Any]) -> str:
+    """The result as a text table beside the paper's rows."""
+    def row(name: str, objects: int, grasps: int, s: int, s5: int, t: float | None) -> str:
+        time_s = "-" if t is None else f"{t:.3g}"
+        return (f"{name:<22}{objects:>8}   {f'{s}/{grasps}':>9} ({100 * s / grasps:5.1f}%)"
+                f"   {f'{s5}/{grasps}':>9} ({100 * s5 / grasps:5.1f}%)   {time_s:>10}")
+
+    f = res["force_n"]
+    lines = [f"{'method':<22}{'objects':>8}   {'no disturbance':>18}   "
+             f"{f'{f:g} N disturbance':>18}   {'planning [s]':>12}"]
+    for name, p in res["paper"].items():
+        lines.append(row(name, p["objects"], p["grasps"], p["success"], p["success_5n"],
+                         p["planning_time_s"]))
+    lines.append(row(f"ours: {res['method']}", res["objects"], res["grasps"],
+                     res["successes"], res["successes_5n"], res["planning_time_s"]))
+    fails = ", ".join(f"{k} {v}" for k, v in sorted(res["failures"].items())) or "none"
+    lines.append(f"failures by stage: {fails}; wall time {res['wall_s']:.0f} s "
+                 f"({res['workers']} worker(s))")
+    return "\n".join(lines)
+
+
+def _cmd_table2(args: argparse.Namespace) -> int:
+    res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
+              args.policy, not args.no_progress, tuple(args.beyond))
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=1))
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(format_table(res))
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``fourpin table2`` to the command line."""
+    p = subparsers.add_parser("table2", help="physics Table 2: planner or policy on held-out "
+                                             "objects, with and without 5 N")
+    p.add_argument("--method", choices=METHODS, required=True, help="grasp source")
+    p.add_argument("--objects", type=int, default=100, help="held-out objects (1-100, "
+                                                            "default 100)")
+    p.add_argument("--trials", type=int, default=5, help="trials per object (default 5)")
+    p.add_argument("--force", type=float, default=5.0, help="disturbance force, N (default 5)")
+    p.add_argument("--beyond", type=float, nargs="+", default=(), metavar="F",
+                   help="larger forces (N, increasing) applied after the 5 N push, for the "
+                        "success-vs-disturbance curve")
+    p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
+    p.add_argument("--policy", help="policy zip for --method policy (default models/policy.zip)")
+    p.add_argument("--out", help="also write the JSON object to this file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_table2)
+

@@ -1,0 +1,69 @@
+"""The observation pipeline: canonical centring/alignment and its frame {C} in {V}."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fourpin import polygon as P
+from fourpin.learn.observation import Observer, compose
+from fourpin.random_objects import training_set
+from fourpin.vision.camera import CameraModel
+
+CROP = 0.096
+
+
+def _dark(img: np.ndarray) -> np.ndarray:
+    return img.mean(axis=2) < 128
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_canonical_image_is_the_object_drawn_in_its_frame(seed: int) -> None:
+    cam = CameraModel.from_config()
+    obs = Observer(64, canonical=True, crop=CROP, camera=cam)
+    rng = np.random.default_rng(seed)
+    poly = training_set(5)[seed]
+    pose = np.r_[rng.uniform(-0.02, 0.02, 2), rng.uniform(-np.pi, np.pi)]
+    img, frame = obs(cam.render_polygon(P.transform(poly, *pose)))
+    # The object in {C} coordinates, drawn by a camera whose field of view is the crop.
+    in_c = P.inverse_transform_points(P.transform(poly, *pose), *frame)
+    side = round(CROP / cam.metres_per_pixel)
+    small = CameraModel(64, 64, 2 * np.arctan(side * cam.metres_per_pixel / 2 / cam.view_distance),
+                        cam.view_distance)
+    ref = _dark(small.render_polygon(in_c))
+    got = _dark(img)
+    iou = (ref & got).sum() / (ref | got).sum()
+    assert iou > 0.9
+    # its centroid is the frame origin: {C} is centred on the object
+    np.testing.assert_allclose(frame[:2], P.transform(P.centroid(poly)[None], *pose)[0],
+                               atol=2e-4)
+
+
+def test_same_object_any_pose_gives_the_same_canonical_image() -> None:
+    cam = CameraModel.from_config()
+    obs = Observer(64, canonical=True, crop=CROP, camera=cam)
+    poly = training_set(1)[0]
+    a, _ = obs(cam.render_polygon(P.transform(poly, 0.01, -0.005, 0.3)))
+    b, _ = obs(cam.render_polygon(P.transform(poly, -0.015, 0.01, 2.5)))
+    da, db = _dark(a), _dark(b)
+    assert (da & db).sum() / (da | db).sum() > 0.9
+
+
+def test_compose_matches_polygon_transform() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        frame, pose = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+        point = rng.uniform(-0.05, 0.05, (1, 2))
+        via = P.transform(P.transform(point, *pose), *frame)
+        np.testing.assert_allclose(P.transform(point, *compose(frame, pose)), via, atol=1e-12)
+
+
+def test_plain_observation_and_errors() -> None:
+    cam = CameraModel.from_config()
+    img = cam.render_polygon(training_set(1)[0])
+    out, frame = Observer(32, canonical=False, camera=cam)(img)
+    assert out.shape == (32, 32, 3) and np.all(frame == 0)
+    with pytest.raises(ValueError, match="no object"):
+        Observer(32, canonical=True, camera=cam)(np.full_like(img, 230))
+    with pytest.raises(ValueError, match="RGB uint8"):
+        Observer(32, canonical=True, camera=cam)(img.astype(float))

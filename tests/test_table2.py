@@ -1,0 +1,115 @@
+"""``fourpin table2``: the trial bookkeeping, and tiny real runs through the PyBullet cell."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fourpin import cli
+from fourpin import polygon as P
+from fourpin.evaluation import table2
+from fourpin.evaluation.table2 import PAPER_ROWS, Trial, format_table, summarise
+
+CONTRACT_KEYS = {"success_rate", "success_rate_5n", "planning_time_s"}
+
+
+def _trial(i: int, held: bool, held_5n: bool, t: float = 0.1, failure: str = "",
+           beyond: tuple[bool, ...] = ()) -> Trial:
+    return Trial(i, 0, True, True, held, held_5n, beyond, t, failure, "")
+
+
+def test_summarise_counts_rates_and_failures() -> None:
+    trials = [_trial(0, True, True, 0.1, beyond=(True,)),
+              _trial(1, True, False, 0.3, "disturbance", (False,)),
+              _trial(2, False, False, 0.2, "contacts", (False,)),
+              Trial(3, 0, False, False, False, False, (False,), math.nan, "no_grasp", "")]
+    res = summarise("planner", trials, 4, 1, 7, 5.0, 1, 2.0, (10.0,))
+    assert CONTRACT_KEYS <= set(res)
+    assert res["success_rate"] == 0.5 and res["success_rate_5n"] == 0.25
+    assert (res["successes"], res["successes_5n"], res["grasps"]) == (2, 1, 4)
+    assert res["planning_time_s"] == pytest.approx(0.2)      # NaN (no plan) not averaged
+    assert res["planning_time_max_s"] == pytest.approx(0.3)
+    assert res["failures"] == {"disturbance": 1, "contacts": 1, "no_grasp": 1}
+    assert res["by_force"] == [{"force_n": 0.0, "success_rate": 0.5},
+                               {"force_n": 5.0, "success_rate": 0.25},
+                               {"force_n": 10.0, "success_rate": 0.25}]
+    assert res["planned_rate"] == 0.75
+    json.dumps(res)                                         # plain JSON
+
+
+def test_format_table_shows_paper_rows_beside_ours() -> None:
+    res = summarise("policy", [_trial(0, True, True), _trial(1, True, False)], 2, 1, 0, 5.0,
+                    1, 1.0)
+    text = format_table(res)
+    assert "57/60 ( 95.0%)" in text and "424/500 ( 84.8%)" in text
+    assert "ours: policy" in text and "2/2 (100.0%)" in text and "1/2 ( 50.0%)" in text
+    assert PAPER_ROWS["paper VAE+PPO"]["success_rate_5n"] == 0.848
+
+
+@pytest.mark.parametrize("pose", [(0.01, -0.02, 0.7), (-0.03, 0.005, -2.9), (0.0, 0.0, 0.0)])
+def test_inverse_planar_undoes_the_pose(pose: tuple[float, float, float]) -> None:
+    pts = np.array([[0.01, 0.0], [0.0, 0.02], [-0.015, 0.004]])
+    there = P.transform(pts, *pose)
+    np.testing.assert_allclose(P.transform(there, *table2._inverse_planar(pose)), pts,
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"method": "oracle"}, "method"),
+    ({"objects": 0}, "objects"),
+    ({"objects": 101}, "objects"),
+    ({"trials": 0}, "trials"),
+    ({"force": -1.0}, "force"),
+    ({"force": math.nan}, "force"),
+    ({"beyond": (3.0,)}, "beyond"),
+    ({"beyond": (20.0, 10.0)}, "beyond"),
+    ({"workers": 0}, "workers"),
+])
+def test_run_refuses_bad_arguments(kwargs: dict, match: str) -> None:
+    args = {"method": "planner", **kwargs}
+    with pytest.raises(ValueError, match=match):
+        table2.run(progress=False, **args)
+
+
+def _check_schema(res: dict, method: str, objects: int, trials: int) -> None:
+    assert CONTRACT_KEYS <= set(res)
+    assert res["method"] == method and res["grasps"] == objects * trials
+    assert 0.0 <= res["success_rate_5n"] <= res["success_rate"] <= 1.0
+    assert len(res["per_trial"]) == objects * trials
+    planned = [t for t in res["per_trial"] if t["planned"]]
+    if planned:
+        assert res["planning_time_s"] > 0
+    for t in res["per_trial"]:
+        assert (t["failure"] == "") == t["held_5n"]
+        assert t["held_5n"] <= t["held"] <= t["grasped"] <= t["planned"]
+    assert res["by_force"][0]["success_rate"] == res["success_rate"]
+
+
+def test_tiny_planner_run_through_the_cli(capsys: pytest.CaptureFixture[str],
+                                          tmp_path: Path) -> None:
+    out = tmp_path / "t2.json"
+    rc = cli.main(["table2", "--method", "planner", "--objects", "1", "--trials", "1",
+                   "--json", "--no-progress", "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert rc == 0
+    res = json.loads(stdout)                                # exactly one JSON object
+    _check_schema(res, "planner", 1, 1)
+    assert json.loads(out.read_text()) == res
+
+
+def test_two_workers_run_every_trial() -> None:
+    res = table2.run("planner", objects=2, trials=1, workers=2, progress=False)
+    _check_schema(res, "planner", 2, 1)
+    assert sorted(t["object"] for t in res["per_trial"]) == [0, 1]
+
+
+@pytest.mark.skipif(not (Path(__file__).parents[1] / "models" / "policy.zip").is_file(),
+                    reason="no shipped policy (models/policy.zip) yet")
+def test_tiny_policy_run_with_the_shipped_policy() -> None:
+    res = table2.run("policy", objects=1, trials=1, progress=False)
+    _check_schema(res, "policy", 1, 1)
+    assert res["planned_rate"] == 1.0                       # the policy always answers
