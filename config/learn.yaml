@@ -28,13 +28,13 @@ vae:
   image_size: 64
   latent_dim: 128
   base_channels: 16
-  max_channels: 128
+  max_channels: 64
   beta: 1.0                     # KL weight
-  epochs: 12
+  epochs: 10
   batch_size: 128
   lr: 1.0e-3
   val_fraction: 0.05
-  threads: 2
+  threads: 1                    # the cores are shared; one thread wastes none spinning
   seed: 2
 
 # The policy's action, normalised to [-1, 1]^6: p1, p2, r over config/gripper.yaml ranges

@@ -9,6 +9,8 @@ region:                   # default grid of GraspScorer.region: strides on the t
 contact_tol: 0.0001       # m, a pin is on the contour when | d(centre) - pin_radius | <= this
 closure_tol: 1.0e-6       # min null-vector weight (sum 1) / rank tolerance of the closure tests
 gqs_cache_size: 256       # LRU entries of (p1, p2, r) regions per GraspScorer
+q_star_tries: 8           # four-contact minima refined (ascending q) to find the global
+                          # form-closure valley q* of a setting
 gqs_round: 1.0e-6         # m, (p1, p2, r) rounding of the region cache key
 planner:
   coarse_gamma_stride: 2  # -> 2 deg
@@ -19,3 +21,4 @@ planner:
   candidates: 24          # coarse minima refined exactly and tested for closure
   refine_rounds: 2        # (p1, p2, r) local refinement rounds around the best grasp
   min_depth: 0.0002       # m, a planned grasp's valley must be at least this deep
+  exact_tol: 1.0e-6       # m, a planned grasp's pins touch to within this

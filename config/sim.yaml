@@ -3,8 +3,10 @@
 # World frame {W}: z up, origin at the UR5e base (DH frame 0) which stands on the table
 # top (z = 0).
 physics:
-  time_step: 0.004          # s; 250 Hz: the palms move 0.2 mm a step against 3 mm pins
-  solver_iterations: 50     # PGS iterations (PyBullet default); 100 doubles the cost, same outcomes
+  # s; 500 Hz. At 250 Hz the solver lets a 27 g object squeezed by 2 x 20 N between 3 mm
+  # pins creep out of its planned valley (measured: star, cube, X escape with no push)
+  time_step: 0.002
+  solver_iterations: 50     # PGS iterations (PyBullet default)
   gravity: -9.81            # m/s^2 along z_W
   contact_erp: 0.2          # contact error reduction: soft enough to keep squeezes quiet
   # m, margin of the objects' convex hulls: Bullet's default (~1-2 mm, added outside the

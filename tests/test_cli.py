@@ -50,7 +50,8 @@ def test_gqs_off_contour(capsys):
     code, ev, _ = _json(capsys, ["gqs", "--shape", "cube", "--p1", "0.03", "--p2", "0.03",
                                  "--q", "0.08", "--r", "0", "--x", "0", "--y", "0",
                                  "--gamma", "0", "--json"])
-    assert code == 0 and ev["reward"] == pytest.approx(-4 * (0.04 - 0.020 - default_spec().pin_radius))
+    gap = 0.04 - 0.020 - default_spec().pin_radius      # palm line - top face - pin radius
+    assert code == 0 and ev["reward"] == pytest.approx(-4 * gap)
     assert ev["gqs"] == 0.0 and ev["on_contour"] == [False] * 4
 
 

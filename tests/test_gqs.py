@@ -93,11 +93,11 @@ def test_non_closure_contacts_score_q_star_over_q(cube):
 @pytest.mark.parametrize("name", ["X", "Z", "star", "gear"])
 def test_closure_valleys_score_above_one_and_global_highest(name):
     sc = GraspScorer(shapes.get(name))
-    seen = 0
+    seen, best = 0, 0.0
     for p1, p2, r in [(0.01, 0.01, 0.0), (0.017, 0.017, 0.0), (0.024, 0.024, -0.02),
                       (0.01, 0.0205, 0.0)]:
         q_star = sc.q_star(p1, p2, r)
-        for v in sc.valleys(p1, p2, r).valleys[:6]:
+        for v in sc.valleys(p1, p2, r).valleys[:12]:
             x, g = sc.refine(p1, p2, r, v.x, v.gamma)
             q, y = sc.close(p1, p2, r, x, g)
             ev = sc.evaluate(GripperParams(p1, p2, q, r), (x, y, g))
@@ -107,7 +107,9 @@ def test_closure_valleys_score_above_one_and_global_highest(name):
             assert ev.form_closure == (ev.gqs > 1)
             assert ev.gqs == pytest.approx(float(ev.form_closure) + min(1.0, q_star / q))
             assert ev.gqs <= 2.0 + 1e-12
+            best = max(best, ev.gqs)
     assert seen > 0
+    assert best == pytest.approx(2.0)          # some setting's global closure valley
 
 
 def test_settle_reaches_the_valley_bottom(cube):

@@ -29,6 +29,9 @@ from fourpin.gripper import (
 from fourpin.planner import plan
 from fourpin.vision.camera import CameraModel
 
+# Absurd magnitudes (1e300 m) overflow inside numpy on their way to a clear result.
+pytestmark = [pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning"),
+              pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")]
 SPEC = default_spec()
 RHO = SPEC.pin_radius
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -286,6 +289,18 @@ def test_gqs_non_finite_input_value_error(k: int, values: np.ndarray, i: int,
     values[i] = bad
     with pytest.raises(ValueError, match="finite"):
         _scorer(k).evaluate(values[:4], tuple(values[4:]))
+
+
+@FAST
+@given(st.integers(0, 5), params_in_range,
+       st.tuples(*[st.floats(allow_nan=False, allow_infinity=False)] * 3))
+def test_gqs_any_finite_pose_finite_reward_or_value_error(k: int, params: np.ndarray,
+                                                         pose: tuple[float, ...]) -> None:
+    # Far-away (but finite) poses must not give an infinite reward.
+    try:
+        _check_reward_semantics(_scorer(k), params, pose)
+    except ValueError as e:
+        assert "too far" in str(e)
 
 
 @FAST

@@ -154,3 +154,25 @@ def test_bad_input_is_refused():
         Silhouette(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="stride"):
         Silhouette(shapes.get("cube")).region(0.03, 0.03, 0.0, gamma_stride=7)
+
+
+def test_random_objects_close_exactly():
+    """Held-out random objects: the grid region equals exact closing on the grid, and
+    exact closing touches without penetration."""
+    from fourpin import random_objects
+    rng = np.random.default_rng(11)
+    for poly in random_objects.test_set()[:5]:
+        sil = Silhouette(poly)
+        p1, p2, r = rng.uniform([0.01, 0.01, -0.04], [0.08, 0.08, 0.04])
+        reg = sil.region(p1, p2, r, 3, 4)
+        q_ex = sil.classify(sil.close(p1, p2, r, reg.xs[None, :], reg.gammas[:, None])[0])
+        both = np.isfinite(reg.q) & np.isfinite(q_ex)
+        assert np.median(np.abs(reg.q[both] - q_ex[both])) < 2e-5
+        i, j = np.nonzero(both)
+        k = rng.choice(len(i), size=min(30, len(i)), replace=False)
+        x, g = reg.xs[j[k]], reg.gammas[i[k]]
+        q, y = sil.close(p1, p2, r, x, g)
+        for xx, yy, gg, qq in zip(x, y, g, q, strict=True):
+            pins = P.inverse_transform_points(pins_from_params([p1, p2, qq, r]), xx, yy, gg)
+            gap = P.signed_distance(poly, pins) - RHO
+            assert gap.min() > -1e-9 and min(gap[:2]) < 1e-9 and min(gap[2:]) < 1e-9

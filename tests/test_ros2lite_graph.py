@@ -93,8 +93,9 @@ def test_run_passes_arguments(env: dict[str, str]) -> None:
 
 def test_service_call_trigger_after_topic_pub(env: dict[str, str], helper) -> None:
     """A message published with ``topic pub --once`` comes back through a Trigger call."""
-    pub = ros2(env, "topic", "pub", "--once", "/ros2lite_test/in", "std_msgs/msg/String",
-               "{data: ping 42}")
+    # --keep-alive: time for the reliable delivery on a loaded machine
+    pub = ros2(env, "topic", "pub", "--once", "--keep-alive", "1", "/ros2lite_test/in",
+               "std_msgs/msg/String", "{data: ping 42}")
     assert pub.returncode == 0, pub.stderr
     assert "publishing #1: std_msgs.msg.String(data='ping 42')" in pub.stdout
     call = ros2(env, "service", "call", "--timeout", "30", "/ros2lite_test/last",

@@ -82,6 +82,14 @@ def test_descend_reaches_the_basin_minimum():
     assert analyse(_region(q2, xs)).descend(3, 0) is None
 
 
+def test_local_minima_tie_breaking_keeps_one_cell_per_plateau():
+    xs = np.linspace(-0.01, 0.01, 21)
+    flat = np.full((36, 21), 0.05) + 1e-12 * np.random.default_rng(0).random((36, 21))
+    reg = _region(flat, xs)
+    assert local_minima(reg).sum() >= 1
+    assert local_minima(reg, tie_tol=1e-9).sum() == 1
+
+
 def test_local_minima_mask():
     q, xs, _ = _double_well()
     mins = local_minima(_region(q, xs))

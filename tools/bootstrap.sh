@@ -60,11 +60,19 @@ elif cmp -s "$root/tools/ros2" "$venv/bin/ros2"; then
 fi
 
 # colcon build, skipped when no package file changed since the last good build
-# (Python sources need no rebuild: --symlink-install links them).
-pkgs=(fourpin_msgs fourpin_sim fourpin_gqs fourpin_policy)
-build=$(find "${pkgs[@]}" -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -print0 \
-  | sort -z | xargs -0 sha256sum | cat - colcon.meta tools/bootstrap.sh | sha256sum | cut -c1-16)
-if [ -f "$stamps/build-$build" ] && [ -f "$root/install/local_setup.bash" ]; then
+# (Python sources need no rebuild: --symlink-install links them). In a git checkout the
+# files are the ones git tracks or would track (test caches do not count).
+mapfile -t pkgs < <(for f in */package.xml; do dirname "$f"; done)
+package_files() {
+  if git -C "$root" rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+    git -C "$root" ls-files -z -co --exclude-standard -- "${pkgs[@]}"
+  else
+    find "${pkgs[@]}" -type f -not -path '*/.*' -not -path '*/__pycache__/*' -print0
+  fi
+}
+build=$({ package_files | sort -z | xargs -0 -r sha256sum 2>/dev/null || true
+          cat colcon.meta tools/bootstrap.sh; } | sha256sum | cut -c1-16)
+if [ -f "$stamps/build-$build" ] && [ -f "$root/install/local_setup.bash" ] && [ -d "$root/build" ]; then
   say "workspace up to date"
 else
   say "colcon build (log: log/build.txt)"

@@ -122,6 +122,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--disturbance', type=float, default=5.0,
                    help='disturbance force in N after lifting (0: none; default 5)')
     p.add_argument('--seed', type=int, default=0, help='seed of the first object pose')
+    p.add_argument('--real-time-factor', type=float, default=10.0,
+                   help='sim_node real_time_factor (default 10: as fast as the CPU allows)')
+    p.add_argument('--camera-rate', type=float, default=10.0,
+                   help='sim_node camera_rate, Hz (default 10)')
     p.add_argument('--ready-timeout', type=float, default=60.0,
                    help='s to wait for the nodes to come up')
     p.add_argument('--trial-timeout', type=float, default=120.0, help='s per service call')
@@ -133,6 +137,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error('--trials must be >= 1')
     if not 0.0 <= args.disturbance <= 100.0:
         p.error('--disturbance must be in [0, 100] N')
+    if not 1.0 <= args.real_time_factor <= 100.0:
+        p.error('--real-time-factor must be in [1, 100]')
+    if not 0.5 <= args.camera_rate <= 120.0:
+        p.error('--camera-rate must be in [0.5, 120] Hz')
     for name in args.objects.split(','):
         if name not in shapes.NAMES:
             p.error(f"unknown object '{name}'; choose from {', '.join(shapes.NAMES)}")
@@ -150,9 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     rows: list[dict[str, Any]] = []
     try:
+        node_args = {'sim_node': ['-p', f'real_time_factor:={args.real_time_factor}',
+                                  '-p', f'camera_rate:={args.camera_rate}'],
+                     'grasp_node': ['-p', f'method:={args.method}']}
         for pkg, exe in NODES:
-            procs.start(pkg, exe, ['-p', f'method:={args.method}'] if exe == 'grasp_node'
-                        else None)
+            procs.start(pkg, exe, node_args.get(exe))
         client = CellClient(procs)
         print(f'[grasp_cell] starting nodes (logs in {log_dir}) ...', file=sys.stderr)
         client.wait_ready(args.ready_timeout)

@@ -54,6 +54,10 @@ from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
 from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
 
 METHODS = ('policy', 'planner')
+ARRIVAL_GRACE = 1.0  # s of simulated time a blocked arm gets before the trial goes on
+LINEAR_SPEED = 0.1  # m/s, straight approach and lift (as config/sim.yaml's cell)
+STALLED = 0.01  # rad/s: an arm slower than this has stopped
+ARRIVAL_TOL = 0.01  # rad, a larger joint error after a move is reported in the message
 FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])  # z down: the approach axis of a top grasp
 
 
@@ -76,6 +80,22 @@ def grasp_in_view_from_pose(pose: tuple[float, float, float]) -> tuple[float, fl
     x, y, g = pose
     gx, gy = fp_polygon.rotate(np.array([-x, -y]), -g)
     return float(gx), float(gy), float(-g)
+
+
+def half_turn_equivalent(params: GripperParams, g_in_v: tuple[float, float, float]
+                         ) -> tuple[GripperParams, tuple[float, float, float]]:
+    """
+    Return the same grasp with {G} turned by at most pi/2 rad from {V}.
+
+    Turning {G} by pi about z_G swaps the palms: (p1, p2, q, r) -> (p2, p1, q, r) puts the
+    same four pins in the same places. A small wrist turn keeps the UR5e's IK on the branch
+    of the view pose instead of flipping the shoulder.
+    """
+    gx, gy, gt = g_in_v
+    if abs(gt) <= math.pi / 2:
+        return params, g_in_v
+    turned = gt - math.copysign(math.pi, gt)
+    return GripperParams(params.p2, params.p1, params.q, params.r), (gx, gy, turned)
 
 
 def _float_param(lo: float, hi: float, text: str) -> ParameterDescriptor:
@@ -199,45 +219,72 @@ class GraspNode(Node):
         t06 = np.linalg.inv(self._base) @ t_wg @ np.linalg.inv(self._housing)
         return ur5e.inverse_kinematics(t06, seed)
 
-    def _move(self, poses: list[np.ndarray]) -> None:
-        """Move {G} through world poses (joint-space segments between IK waypoints)."""
+    def _move(self, poses: list[np.ndarray], linear_speed: float | None = None) -> float:
+        """
+        Move {G} through world poses (IK waypoints) and wait until the arm is there.
+
+        Segments are timed by ``joint_speed`` and, with ``linear_speed`` (m/s), by the
+        Cartesian distance too. The wait ends when the arm is within tolerance after the
+        trajectory's duration, or, when it is blocked (a contact), once it has stopped
+        ``ARRIVAL_GRACE`` s of simulated time later; returns the remaining joint error (rad).
+        """
         _, q, _ = self._state()
         speed = self.get_parameter('joint_speed').value
         traj = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
         t = 0.0
+        prev = None
         for pose in poses:
             goal = self._ik(pose, q)
-            t += max(float(np.abs(goal - q).max()) / speed, 0.05)
+            dt = max(float(np.abs(goal - q).max()) / speed, 0.05)
+            if linear_speed and prev is not None:
+                dt = max(dt, float(np.linalg.norm(pose[:3, 3] - prev[:3, 3])) / linear_speed)
+            t += dt
             traj.points.append(JointTrajectoryPoint(
                 positions=goal.tolist(), time_from_start=Duration(
                     sec=int(t), nanosec=int((t % 1.0) * 1e9))))
-            q = goal
+            q, prev = goal, pose
         t0 = self._state()[0]
-        self._arm_pub.publish(traj)
-        tol = float(self._sim_cfg['arm']['settle_tolerance'])
+        self._publish(self._arm_pub, traj)
+        tol = 5 * float(self._sim_cfg['arm']['settle_tolerance'])
 
         def arrived() -> bool:
-            s, arm, _ = self._state_nowait()
-            return s >= t0 + t and bool(np.abs(arm - q).max() < 5 * tol)
+            now, arm, _ = self._state_nowait()
+            if now < t0 + t:
+                return False
+            if float(np.abs(arm - q).max()) < tol:
+                return True
+            vel = np.asarray(self._joints.velocity[:6]) if self._joints.velocity else arm
+            return now >= t0 + t + ARRIVAL_GRACE and float(np.abs(vel).max()) < STALLED
         self._wait_for('the arm to reach its target', arrived)
+        err = self._state_nowait()[1] - q
+        if np.abs(err).max() > ARRIVAL_TOL:
+            self.get_logger().warn(f'arm stopped {np.round(err, 3).tolist()} rad short of '
+                                   'its target (blocked by a contact?)')
+        return float(np.abs(err).max())
 
     def _state_nowait(self) -> tuple[float, np.ndarray, np.ndarray]:
         pos = dict(zip(self._joints.name, self._joints.position, strict=True))
         return (self._stamp(self._joints), np.array([pos[n] for n in ur5e.JOINT_NAMES]),
                 np.array([pos[n] for n in sim_gripper.JOINT_NAMES]))
 
-    def _line(self, start: np.ndarray, goal: np.ndarray, n: int = 6) -> list[np.ndarray]:
-        """Waypoints of a straight Cartesian line (same orientation) from start to goal."""
+    def _line(self, start: np.ndarray, goal: np.ndarray) -> list[np.ndarray]:
+        """Waypoints (every 1 cm) of a straight Cartesian line from start to goal."""
         out = []
+        n = max(1, int(np.ceil(np.linalg.norm(goal[:3, 3] - start[:3, 3]) / 0.01)))
         for s in np.linspace(0.0, 1.0, n + 1)[1:]:
             p = goal.copy()
             p[:3, 3] = (1 - s) * start[:3, 3] + s * goal[:3, 3]
             out.append(p)
         return out
 
+    def _publish(self, pub: Any, msg: Any) -> None:
+        """Publish a command once the simulator (or robot) subscribes to it."""
+        self._wait_for(f'a subscriber on {pub.topic_name}', lambda: pub.get_subscription_count())
+        pub.publish(msg)
+
     def _gripper(self, params: GripperParams, settle: float) -> None:
         """Command the gripper and wait ``settle`` s of simulated time."""
-        self._gripper_pub.publish(GripperCommand(p1=params.p1, p2=params.p2, q=params.q,
+        self._publish(self._gripper_pub, GripperCommand(p1=params.p1, p2=params.p2, q=params.q,
                                                  r=params.r, max_effort=self._spec.max_effort))
         self._sim_sleep(settle)
 
@@ -313,15 +360,19 @@ class GraspNode(Node):
         view = top_down(cx, cy, top + view_h)
         self._move([view])
         rgb = self._fresh_image()
-        params, (gx, gy, gt), plan_s = self._choose(method, rgb)
+        params, g_in_v, plan_s = self._choose(method, rgb)
+        params, (gx, gy, gt) = half_turn_equivalent(params, g_in_v)
         result.planning_time_s = plan_s
         grasp_z = float(g['pin_tip_clearance']) + self._spec.pin_length
         above = view @ planar(gx, gy, gt)
         at = above.copy()
         at[2, 3] = grasp_z
         self._gripper(params, 0.5)
-        self._move([above])
-        self._move(self._line(above, at))
+        notes = []
+        if self._move([above]) > ARRIVAL_TOL:
+            notes.append('pre-grasp not reached')
+        if self._move(self._line(above, at), LINEAR_SPEED) > ARRIVAL_TOL:
+            notes.append('descent blocked')
         q_min = self._spec.ranges['q'][0]
         self._gripper(GripperParams(params.p1, params.p2, q_min, params.r),
                       self.get_parameter('close_time').value)
@@ -329,7 +380,7 @@ class GraspNode(Node):
         closed = sim_gripper.params_from_joints(grip)
         lifted = at.copy()
         lifted[2, 3] += float(g['lift_height'])
-        self._move(self._line(at, lifted))
+        self._move(self._line(at, lifted), LINEAR_SPEED)
         self._fill_grasp(result.grasp, closed, (gx, gy, gt))
         hold = self._disturb(0.0, self.get_parameter('hold_check_time').value, self._trial)
         result.held = bool(hold.success and hold.held)
@@ -341,8 +392,9 @@ class GraspNode(Node):
         self._gripper(GripperParams(params.p1, params.p2, self._spec.ranges['q'][1], params.r),
                       0.5)
         self._move([lifted @ planar(0.0, 0.0, 0.0, -0.05)])
+        notes.append(f'hold check: {hold.message}')
         return (f'{method}: held={result.held} held_under_disturbance='
-                f'{result.held_under_disturbance} (hold check: {hold.message})')
+                f"{result.held_under_disturbance} ({'; '.join(notes)})")
 
     def _fill_grasp(self, msg: Grasp, params: GripperParams, g_in_v: tuple) -> None:
         """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""

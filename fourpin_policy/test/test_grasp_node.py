@@ -3,7 +3,7 @@ End-to-end test of the grasping cell: sim_node, gqs_node and grasp_node as proce
 
 One full grasp through the graph (spawn, /fourpin/execute_grasp with the planner, lift,
 5 N disturbance) must hold the object; bad requests must get clear errors while the node
-keeps serving. Private ROS domain (``ROS_DOMAIN_ID`` + 2), discovery on loopback, bounded
+keeps serving. Private ROS domain (``ROS_DOMAIN_ID`` + 3), discovery on loopback, bounded
 waits, processes always stopped.
 """
 
@@ -22,7 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import ExecuteGrasp, SpawnObject
 
-DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 2) % 232
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 3) % 232
 SIM_ARGS = ['-p', 'real_time_factor:=4.0', '-p', 'camera_rate:=10.0']
 
 

@@ -149,7 +149,8 @@ class SimNode(Node):
         target = self._sim0 + rtf * (time.monotonic() - self._wall0)
         dt = self.cell.world.time_step
         n = int((target - self.cell.time) / dt)
-        cap = max(1, int(0.25 * rtf / dt))  # never more than a quarter second of work
+        period = 1.0 / self.get_parameter('step_rate').value
+        cap = max(1, int(2 * rtf * period / dt))  # at most two ticks' worth: no time jumps
         if n > cap:
             if not self._behind_warned:
                 self.get_logger().warn(f'physics cannot keep {rtf:g}x real time; running slower')

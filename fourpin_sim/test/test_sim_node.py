@@ -91,6 +91,9 @@ def graph(tmp_path_factory):
         procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={CAMERA_RATE}'])
         g = Graph(procs, node, executor)
         assert g.spin_until(lambda: g.joints and g.images, 90.0), 'sim_node published nothing'
+        assert g.spin_until(lambda: g.trajectory.get_subscription_count() > 0
+                            and g.gripper.get_subscription_count() > 0, 30.0), \
+            'sim_node does not subscribe to the arm and gripper commands'
         yield g
     finally:
         procs.stop()
@@ -181,7 +184,7 @@ def test_gripper_follows_commands_and_ignores_bad_ones(graph):
     def reached():
         p = params()
         return np.allclose([p.p1, p.p2, p.q, p.r], [0.03, 0.05, q_open, 0.01], atol=1e-3)
-    assert graph.spin_until(reached, 30.0)
+    assert graph.spin_until(reached, 30.0), params()
     graph.gripper.publish(GripperCommand(p1=0.5, p2=0.05, q=q_open, r=0.01, max_effort=0.0))
     graph.gripper.publish(GripperCommand(p1=math.nan, p2=0.05, q=q_open, r=0.01))
     graph.spin_until(lambda: False, 1.0)

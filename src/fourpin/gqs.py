@@ -83,6 +83,7 @@ class GraspScorer:
         self._strides = (int(cfg["region"]["gamma_stride"]), int(cfg["region"]["x_stride"]))
         self._round = float(cfg["gqs_round"])
         self._size = int(cfg["gqs_cache_size"])
+        self._q_star_tries = int(cfg["q_star_tries"])
         self.silhouette = Silhouette(self.polygon, self.spec)
         self._cache: OrderedDict[tuple[int, int, int], _Entry] = OrderedDict()
 
@@ -102,15 +103,43 @@ class GraspScorer:
         return entry
 
     def _q_star(self, reg: Region) -> float | None:
-        """q of the lowest valid local minimum of ``reg``, refined to exact contact."""
-        mins = local_minima(reg)
+        """q of the region's global form-closure valley, refined to exact contact.
+
+        Local minima are tried in ascending q; those where both pins of each palm touch
+        (within one grid cell of motion) are refined and tested for closure; the first
+        form closure wins. Without one: the lowest local minimum's q; None without minima.
+        """
+        mins = local_minima(reg, tie_tol=1e-9)
         if not mins.any():
             return None
-        v = np.where(mins, reg.q, np.inf)
-        i, j = np.unravel_index(int(np.argmin(v)), v.shape)
-        x, g = self.refine(reg.p1, reg.p2, reg.r, float(reg.xs[j]), float(reg.gammas[i]))
-        q, _ = self.silhouette.close(reg.p1, reg.p2, reg.r, x, g)
-        return float(min(q, reg.q[i, j])) if np.isfinite(q) else float(reg.q[i, j])
+        i, j = np.nonzero(mins)
+        order = np.argsort(reg.q[i, j], kind="stable")
+        i, j = i[order], j[order]
+        lowest = float(reg.q[i[0], j[0]])
+        p1, p2, r = reg.p1, reg.p2, reg.r
+        a, b, c, d = pin_abscissae(p1, p2, r)
+        xs, gs = reg.xs[j], reg.gammas[i]
+        env = self.silhouette.upper_exact(
+            np.concatenate([gs, gs + np.pi]),
+            np.concatenate([np.stack([a - xs, b - xs], 1), np.stack([xs - c, xs - d], 1)]))
+        n = len(xs)
+        cell = (reg.xs[1] - reg.xs[0]) + (reg.gammas[1] - reg.gammas[0]) * self.silhouette.width
+        touch = (np.abs(env[:n, 0] - env[:n, 1]) < cell) & (np.abs(env[n:, 0] - env[n:, 1]) < cell)
+        tried: list[int] = []
+        n_g = len(reg.gammas)
+        for k in np.flatnonzero(touch):
+            if len(tried) == self._q_star_tries:
+                break
+            near = [t for t in tried if abs(j[t] - j[k]) <= 3
+                    and min((i[t] - i[k]) % n_g, (i[k] - i[t]) % n_g) <= 3]
+            if near:                                   # the same valley, already refined
+                continue
+            tried.append(k)
+            x, g = self.refine(p1, p2, r, float(xs[k]), float(gs[k]), precision=1e-5)
+            q, y = self.silhouette.close(p1, p2, r, x, g)
+            if np.isfinite(q) and self.contacts(np.array([p1, p2, q, r]), (x, y, g))[3]:
+                return float(q)
+        return lowest
 
     def region(self, p1: float, p2: float, r: float) -> Region:
         """The constraint region of (p1, p2, r) on the configured grid (cached)."""
@@ -151,11 +180,13 @@ class GraspScorer:
         return np.where(np.isfinite(q), q, np.inf)
 
     def refine(self, p1: float, p2: float, r: float, x: float, gamma: float,
-               hx: float | None = None, hg: float | None = None) -> tuple[float, float]:
+               hx: float | None = None, hg: float | None = None,
+               precision: float = 2e-7) -> tuple[float, float]:
         """Exact local minimum of q near (x, gamma): shrinking-stencil descent on the exact
         q, then Newton on the contact equations of a four-contact corner
         (U(a) = U(b), L(c) = L(d)) when that converges nearby and is not higher.
-        ``hx`` (m) and ``hg`` (rad) are the initial steps (default: one grid cell).
+        ``hx`` (m) and ``hg`` (rad) are the initial steps (default: one grid cell); the
+        stencil stops at an x step of ``precision`` (m).
         """
         sil = self.silhouette
         hx = sil.du * self._strides[1] if hx is None else hx
@@ -180,7 +211,7 @@ class GraspScorer:
                     qn = float(self._q_exact(p1, p2, r, np.array([xn]), np.array([gn]))[0])
                     if qn <= best + 1e-9:
                         return float(xn), float(np.mod(gn, 2 * np.pi))
-            if hx < 2e-7:
+            if hx < precision:
                 break
         return float(x), float(np.mod(gamma, 2 * np.pi))
 
@@ -268,6 +299,8 @@ class GraspScorer:
         dist, closest, _ = P.nearest_boundary(self.polygon, pins)
         sd = np.where(P.contains(self.polygon, pins), -dist, dist)
         gap = np.abs(sd - self.spec.pin_radius)
+        if not np.all(np.isfinite(gap)):
+            raise ValueError(f"pose {pose} is too far from the gripper: pin distances overflow")
         on = gap <= self.contact_tol
         distances = np.where(on, 0.0, gap)
         fc = bool(on.all() and form_closure_exact(closest, closest - pins))

@@ -9,7 +9,8 @@ Search of the gripper space (p1, p2, r) and of each setting's constraint-region 
    bound of the valley depth: the lowest q on the window's boundary ring minus the
    minimum (any escape from a window minimum crosses that ring).
 2. **Verification** of the best candidates: exact refinement of the contact
-   (:meth:`GraspScorer.refine`), all four pins on the contour, closed-form form closure.
+   (:meth:`GraspScorer.refine`), all four pins touching to ``exact_tol`` (1 um),
+   closed-form form closure.
 3. **Refinement** of the best verified grasp by a coordinate search in (p1, p2, r) with a
    halving step, following its valley, kept only when verified and deeper.
 
@@ -28,7 +29,7 @@ from scipy.ndimage import minimum_filter
 from fourpin import config
 from fourpin.gqs import GraspScorer
 from fourpin.gripper import GripperParams, pins_from_params
-from fourpin.polygon import inverse_transform_points
+from fourpin.polygon import inverse_transform_points, signed_distance
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,7 @@ class _Search:
         self.n_cand = int(cfg["candidates"])
         self.rounds = int(cfg["refine_rounds"])
         self.min_depth = float(cfg["min_depth"])
+        self.exact_tol = float(cfg["exact_tol"])
         self.dx = self.xs * self.sil.du
         self.dg = (self.sil.gammas[1] - self.sil.gammas[0]) * self.gs
         # both pins of a palm touch within the grid: one coarse cell of motion
@@ -123,8 +125,13 @@ class _Search:
         q_lo, q_hi = self.ranges["q"]
         if not np.isfinite(q) or not q_lo <= q <= q_hi:
             return None
-        on, _, _, fc = sc.contacts(np.array([c.p1, c.p2, q, c.r]), (x, y, g))
+        params = np.array([c.p1, c.p2, q, c.r])
+        on, _, pins, fc = sc.contacts(params, (x, y, g))
         if not (on.all() and fc):
+            return None
+        # planned grasps touch exactly, not just within the reward's contact tolerance
+        gap = np.abs(signed_distance(sc.polygon, pins) - sc.spec.pin_radius)
+        if gap.max() > self.exact_tol:
             return None
         return _Candidate(c.depth, c.p1, c.p2, c.r, x, g)
 

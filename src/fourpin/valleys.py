@@ -93,15 +93,24 @@ def _shift(a: np.ndarray, di: int, dj: int, fill: float) -> np.ndarray:
     return res
 
 
-def local_minima(region: Region) -> np.ndarray:
+def local_minima(region: Region, tie_tol: float | None = None) -> np.ndarray:
     """Boolean (G, X) mask of valid cells no 8-neighbour of which is lower (escaped = lower).
 
-    Equal neighbours do not disqualify a cell (plateaus keep all their cells here).
+    With ``tie_tol`` None, equal neighbours do not disqualify a cell (a plateau keeps all
+    its cells). With ``tie_tol`` (m), neighbours within it count as equal and ties go to
+    the lower flat index, so a plateau keeps (about) one cell.
     """
     v = _ordered_values(region.q)
     ok = np.isfinite(v)
+    idx = np.arange(v.size).reshape(v.shape)
     for di, dj in _ALL:
-        ok &= _shift(v, di, dj, np.inf) >= v
+        nb = _shift(v, di, dj, np.inf)
+        if tie_tol is None:
+            ok &= nb >= v
+            continue
+        with np.errstate(invalid="ignore"):            # inf - inf: not a tie
+            tie = np.abs(nb - v) <= tie_tol
+        ok &= (nb > v + tie_tol) | (tie & (_shift(idx, di, dj, v.size) > idx))
     return ok
 
 
@@ -176,7 +185,7 @@ def _basin_edges(lab: np.ndarray, pos: np.ndarray, v: np.ndarray, n_g: int) -> n
         w = np.maximum(v, vb)
         parts.append(np.stack([la[keep], lb[keep], k[keep]], axis=1).astype(float))
         parts.append(w[keep][:, None])
-    if not parts or sum(p.shape[0] for p in parts[::2]) == 0:
+    if sum(p.shape[0] for p in parts[::2]) == 0:
         return np.zeros((0, 4))
     e = np.concatenate([np.concatenate(parts[0::2]), np.concatenate(parts[1::2])], axis=1)
     swap = e[:, 0] > e[:, 1]

@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``ros2`` command; returns the exit status (1 with a message on bad input)."""
+    from rclpy.executors import ExternalShutdownException
+
     sys.stdout.reconfigure(line_buffering=True)
     args = build_parser().parse_args(argv)
     try:
@@ -107,5 +109,5 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0  # Ctrl-C or SIGTERM: a normal way to stop echo, hz, pub -r

@@ -155,9 +155,9 @@ def to_plain(value: Any, truncate_length: int | None = None, no_arr: bool = Fals
             return value[:truncate_length] + "..."
         return value
     if isinstance(value, (list, tuple, array.array, np.ndarray)):
-        items = list(value)
-        cut = truncate_length is not None and len(items) > truncate_length
-        items = [to_plain(v, truncate_length) for v in items[:truncate_length if cut else None]]
+        cut = truncate_length is not None and len(value) > truncate_length
+        # slice before converting: an image's data would otherwise be listed whole
+        items = [to_plain(v, truncate_length) for v in value[:truncate_length if cut else None]]
         return items + ["..."] if cut else items
     if isinstance(value, np.generic):
         return value.item()

@@ -10,6 +10,7 @@ from contextlib import contextmanager
 from typing import TypeVar
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -47,10 +48,13 @@ def absolute(name: str) -> str:
 def poll(query: Callable[[], T], timeout: float | None, period: float = 0.05) -> T:
     """Call ``query`` until it returns something truthy or ``timeout`` s pass (None: never).
 
-    Returns the last result (falsy on timeout).
+    Returns the last result (falsy on timeout). Raises ExternalShutdownException when
+    rclpy is shut down meanwhile (SIGINT/SIGTERM).
     """
     deadline = None if timeout is None else time.monotonic() + timeout
     while True:
+        if not rclpy.ok():
+            raise ExternalShutdownException()
         result = query()
         if result or (deadline is not None and time.monotonic() >= deadline):
             return result

@@ -47,12 +47,6 @@ def get_type(type_name: str, kind: str) -> type:
     return cls
 
 
-def type_name_of(cls: type) -> str:
-    """The ``pkg/kind/Name`` string of a generated message or service class."""
-    pkg, kind = cls.__module__.split(".")[:2]
-    return f"{pkg}/{kind}/{cls.__name__}"
-
-
 def definition_path(type_name: str) -> Path:
     """Path of the ``.msg``/``.srv``/``.action`` file of a type in its package's share dir.
 

@@ -34,6 +34,8 @@ def call(args: argparse.Namespace) -> int:
             print(f"requester: making request: {request!r}\n")
             future = client.call_async(request)
             rclpy.spin_until_future_complete(node, future)
+            if not future.done():  # interrupted
+                return 1
             if future.exception() is not None:
                 print(f"Exception while calling service: {future.exception()!r}",
                       file=sys.stderr)

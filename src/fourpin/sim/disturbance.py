@@ -1,19 +1,27 @@
 """The prototype experiment of Table 1 (paper Sec. 4.2): does a grasp hold under a push?
 
-The gripper is fixed above the table with its approach axis pointing down, the object
-stands on the table between the open pins, put (by hand, as in the paper: a reset, not a
-grasp) at the planned pose in {G} with a small placement error; the centre motors then
-close the palms with their force limit and the object settles into its form-closure
-state. A constant planar force of random direction and magnitude uniform in a range acts
-at the object's centre of mass for ``disturbance.duration`` s (5 s), then is released.
-Success: the object's pose relative to {G} after the release moved less than
-``threshold_position`` m and ``threshold_angle`` rad from the settled pose.
+The gripper is fixed with its approach axis pointing down; the object is put (by hand, as
+in the paper: a reset, not a grasp) at the planned pose in {G}, with a small placement
+error, between the open palms; the centre motors then close the palms with their force
+limit and the object settles into its form-closure state. A constant planar force of
+random direction and magnitude uniform in a range acts at the object's centre of mass for
+``disturbance.duration`` s (5 s), then is released. Success: the object's pose relative
+to {G} after the release moved less than ``threshold_position`` m and
+``threshold_angle`` rad from the settled pose.
 
-Friction modes: ``"normal"`` uses the documented pin/table coefficients
-(``config/sim.yaml``); ``"near_zero"`` sets pins, table and object to ``near_zero`` so the
-only thing able to resist a planar force is the pins' geometry (form). Gravity stays on in
-both: the column's weight (along its axis) is carried by the table, which cannot resist
-planar motion once frictionless, so the planar hold is by form alone. SI units.
+The rig's gripper is the four-pin gripper with its pin slides (p1, p2, r) fused at the
+planned values: those axes are not back-drivable (gear and belt reductions), so they act
+as rigid parts of the palms; the two centre axes (q) stay force-limited motors coupled by
+the belt, exactly as in ``fourpin.sim.gripper``. The column stands on the table under the
+fixed gripper (the pin tips ``pin_tip_clearance`` above it, as in a grasp before the lift),
+so gravity along the column axis is balanced by the table. Friction modes:
+
+- ``"normal"``: pins at ``friction.pin``, table at ``friction.table``;
+- ``"near_zero"``: pins, table and object at ``friction.near_zero``: the table still carries
+  the weight but resists no planar motion, so only the pins' geometry can hold the object
+  against the planar force: a hold shows form closure, not friction.
+
+SI units (m, rad, N, s).
 """
 
 from __future__ import annotations
@@ -25,8 +33,8 @@ import numpy as np
 import pybullet as pb
 
 from fourpin import polygon as P
-from fourpin.gripper import GripperParams, default_spec
-from fourpin.sim.gripper import FourPinGripper
+from fourpin.gripper import GripperParams, default_spec, pins_from_params
+from fourpin.sim.gripper import BELT_ERP
 from fourpin.sim.objects import (
     ObjectFactory,
     SimObject,
@@ -35,9 +43,10 @@ from fourpin.sim.objects import (
     pose_in_frame,
     set_frame_pose,
 )
-from fourpin.sim.pybullet_world import FLIP_X, World, rot_z, translation
+from fourpin.sim.pybullet_world import FLIP_X, World, pose_to_pb, rot_z, translation
 
 FRICTION_MODES = ("normal", "near_zero")
+_PALM_MASS = 0.08  # kg, palm + its two pins
 
 
 @dataclass(frozen=True)
@@ -61,33 +70,71 @@ class TrialResult:
 
 
 class DisturbanceRig:
-    """A fixed, downward-pointing gripper over a table: runs disturbance trials."""
+    """A fixed, downward-pointing four-pin gripper: runs disturbance trials."""
 
-    def __init__(self, friction: str = "normal", world: World | None = None) -> None:
+    def __init__(self, friction: str = "normal",
+                 sim_config: dict[str, Any] | None = None) -> None:
         """Build the rig; ``friction`` is ``"normal"`` or ``"near_zero"``."""
         if friction not in FRICTION_MODES:
             raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
-        self.world = world or World()
+        self.world = World(sim_config=sim_config)
         self.cfg = self.world.cfg
         self.friction = friction
+        self.spec = default_spec()
+        mu = self.cfg["friction"]
+        self.pin_mu = float(mu["pin"] if friction == "normal" else mu["near_zero"])
+        self.object_mu = float(mu["object"] if friction == "normal" else mu["near_zero"])
         self.table = self.world.add_table()
-        h = float(self.world.objects_cfg["height"])
-        g = self.cfg["gripper"]
-        pin_len = default_spec().pin_length
+        if friction == "near_zero":
+            self.world.set_friction(self.table, -1, float(mu["near_zero"]))
         clearance = float(self.cfg["grasp"]["pin_tip_clearance"])
-        # {G} above the table so the pin tips end `clearance` above the table top
-        self.t_wg = translation(0.0, 0.0, clearance + pin_len) @ FLIP_X
-        self.object_depth = clearance + pin_len - h  # object top face below {G}, m
-        t_base = self.t_wg @ translation(0.0, 0.0, -float(g["housing_height"]))
-        self.body = self.world.load_urdf("fourpin_gripper", t_base, fixed=True)
-        self.gripper = FourPinGripper(self.world, self.body)
+        h = float(self.world.objects_cfg["height"])
+        # {G} so that the pin tips end `clearance` above the table top, as in a grasp
+        self.t_wg = translation(0.0, 0.0, clearance + self.spec.pin_length) @ FLIP_X
+        self.object_depth = clearance + self.spec.pin_length - h  # top face below {G}, m
         self.objects = ObjectFactory(self.world)
+        self.body: int | None = None
+        self._pins_key: bytes | None = None
         self._obj: SimObject | None = None
         self._poly_key: bytes | None = None
-        mu = self.cfg["friction"]
-        if friction == "near_zero":
-            self.gripper.set_pin_friction(float(mu["near_zero"]))
-            self.world.set_friction(self.table, -1, float(mu["near_zero"]))
+
+    # ------------------------------------------------------------------ building
+    def _gripper_for(self, params: GripperParams) -> int:
+        """The rig gripper with pins at (p1, p2, r); rebuilt when they change."""
+        pins = pins_from_params(params.as_array())
+        key = np.round(pins[:, 0], 9).tobytes()
+        if self.body is not None and key == self._pins_key:
+            return self.body
+        c = self.world.client
+        if self.body is not None:
+            pb.removeBody(self.body, physicsClientId=c)
+        r, length = self.spec.pin_radius, self.spec.pin_length
+        shapes_ = [pb.createCollisionShapeArray(
+            [pb.GEOM_CYLINDER] * 2, radii=[r] * 2, lengths=[length] * 2,
+            collisionFramePositions=[[x, 0.0, length / 2] for x in pins[2 * k:2 * k + 2, 0]],
+            physicsClientId=c) for k in (0, 1)]
+        pos, quat = pose_to_pb(self.t_wg)
+        body = pb.createMultiBody(
+            0.0, -1, -1, pos, quat, linkMasses=[_PALM_MASS] * 2,
+            linkCollisionShapeIndices=shapes_, linkVisualShapeIndices=[-1, -1],
+            linkPositions=[[0, 0, 0]] * 2, linkOrientations=[[0, 0, 0, 1]] * 2,
+            linkInertialFramePositions=[[0, 0, length / 2]] * 2,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2, linkParentIndices=[0, 0],
+            linkJointTypes=[pb.JOINT_PRISMATIC] * 2, linkJointAxis=[[0, 1, 0], [0, -1, 0]],
+            physicsClientId=c)
+        q_lo, q_hi = self.spec.ranges["q"]
+        for k in (0, 1):
+            self.world.set_friction(body, k, self.pin_mu)
+            pb.changeDynamics(body, k, jointLowerLimit=q_lo / 2, jointUpperLimit=q_hi / 2,
+                              physicsClientId=c)
+        belt = pb.createConstraint(body, 0, body, 1, pb.JOINT_GEAR, [0, 1, 0], [0, 0, 0],
+                                   [0, 0, 0], physicsClientId=c)
+        pb.changeConstraint(belt, gearRatio=-1.0,
+                            maxForce=float(self.cfg["gripper"]["belt_max_force"]),
+                            relativePositionTarget=0.0, erp=BELT_ERP,
+                            physicsClientId=c)
+        self.body, self._pins_key = body, key
+        return body
 
     def object_for(self, poly: np.ndarray) -> SimObject:
         """The rig's object body for this cross-section (re-spawned when it changes)."""
@@ -96,36 +143,63 @@ class DisturbanceRig:
         if self._obj is None or key != self._poly_key:
             if self._obj is not None:
                 self.objects.remove(self._obj)
-            mu = float(self.cfg["friction"]["near_zero"]) if self.friction == "near_zero" \
-                else None
-            self._obj = self.objects.spawn(poly, (0.0, 0.3, 0.0), friction=mu)
+            self._obj = self.objects.spawn(poly, (0.3, 0.3, 0.0), friction=self.object_mu)
             self._poly_key = key
         return self._obj
 
+    # ------------------------------------------------------------------ measuring
     def relative_pose(self, obj: SimObject) -> np.ndarray:
         """Object pose (x, y, gamma) in {G} now."""
-        return planar_pose(pose_in_frame(self.gripper.frame_pose(),
-                                         frame_pose(self.world, obj)))
+        return planar_pose(pose_in_frame(self.t_wg, frame_pose(self.world, obj)))
 
+    def q(self) -> float:
+        """Measured palm distance q, m."""
+        st = pb.getJointStates(self.body, [0, 1], physicsClientId=self.world.client)
+        return float(st[0][0] + st[1][0])
+
+    def pin_contacts(self, obj: SimObject) -> np.ndarray:
+        """(4,) bool: which pins f1..f4 touch the object (within ``contact_distance``)."""
+        d = float(self.cfg["gripper"]["contact_distance"])
+        c = self.world.client
+        pins = pins_from_params(self._params.as_array())
+        out = np.zeros(4, bool)
+        for k in (0, 1):
+            for cp in pb.getClosestPoints(self.body, obj.body, d, linkIndexA=k,
+                                          physicsClientId=c):
+                x = (np.linalg.inv(self.t_wg) @ np.array([*cp[5], 1.0]))[0]
+                i = 2 * k + int(np.argmin(np.abs(pins[2 * k:2 * k + 2, 0] - x)))
+                out[i] = True
+        return out
+
+    # ------------------------------------------------------------------ the experiment
     def place(self, poly: np.ndarray, params: GripperParams, pose: tuple[float, float, float],
-              rng: np.random.Generator | None = None, noise: tuple[float, float] | None = None
-              ) -> SimObject:
+              rng: np.random.Generator | None = None,
+              noise: tuple[float, float] | None = None) -> SimObject:
         """Open the palms 4 mm beyond q, put the object at ``pose`` in {G} (plus placement
-        noise of std (m, rad)), then close the palms with the force limit and settle."""
-        spec = default_spec()
+        noise of std (m, rad) when ``rng`` is given), close with the force limit, settle."""
+        params.validate(self.spec)
+        self._params = params
+        body = self._gripper_for(params)
         obj = self.object_for(poly)
-        q_open = min(params.q + 0.004, spec.ranges["q"][1])
-        self.gripper.reset(GripperParams(params.p1, params.p2, q_open, params.r))
+        c = self.world.client
+        q_open = min(params.q + 0.004, self.spec.ranges["q"][1])
+        for k in (0, 1):
+            pb.resetJointState(body, k, q_open / 2, 0.0, physicsClientId=c)
+            pb.setJointMotorControl2(body, k, pb.VELOCITY_CONTROL, targetVelocity=0.0,
+                                     force=0.0, physicsClientId=c)
         x, y, gamma = pose
         if rng is not None:
             sd_xy, sd_g = noise if noise is not None else self.cfg["disturbance"]["placement_noise"]
             x, y = x + rng.normal(0, sd_xy), y + rng.normal(0, sd_xy)
             gamma = gamma + rng.normal(0, sd_g)
-        t_go = translation(x, y, self.object_depth) @ rot_z(gamma)
-        set_frame_pose(self.world, obj, self.t_wg @ t_go)
-        self.world.step(2)  # let contacts with the table form before the squeeze
-        q_close = spec.ranges["q"][0]
-        self.gripper.command(GripperParams(params.p1, params.p2, q_close, params.r))
+        set_frame_pose(self.world, obj,
+                       self.t_wg @ translation(x, y, self.object_depth) @ rot_z(gamma))
+        q_close = self.spec.ranges["q"][0]
+        for k in (0, 1):  # the centre motors: force-limited position control, closing
+            pb.setJointMotorControl2(body, k, pb.POSITION_CONTROL, targetPosition=q_close / 2,
+                                     force=self.spec.max_effort, maxVelocity=self.spec.max_speed,
+                                     positionGain=float(self.cfg["gripper"]["position_gain"]),
+                                     velocityGain=1.0, physicsClientId=c)
         self.world.step(self.world.steps_for(float(self.cfg["disturbance"]["settle_time"])))
         return obj
 
@@ -136,18 +210,17 @@ class DisturbanceRig:
         d = self.cfg["disturbance"]
         duration = float(d["duration"]) if duration is None else duration
         obj = self.place(poly, params, pose, rng)
-        contacts = tuple(bool(c) for c in self.gripper.pin_contacts(obj.body))
+        contacts = tuple(bool(c) for c in self.pin_contacts(obj))
         ref = self.relative_pose(obj)
         magnitude = rng.uniform(*force_range)
         angle = rng.uniform(-np.pi, np.pi)
-        force = magnitude * np.array([np.cos(angle), np.sin(angle), 0.0])
+        force = (magnitude * np.array([np.cos(angle), np.sin(angle), 0.0])).tolist()
         max_dp, max_dg = 0.0, 0.0
         c = self.world.client
-        check_every = max(1, self.world.steps_for(0.01))
+        check_every = self.world.steps_for(0.01)
         for k in range(self.world.steps_for(duration)):
             pos, _ = pb.getBasePositionAndOrientation(obj.body, physicsClientId=c)
-            pb.applyExternalForce(obj.body, -1, force.tolist(), pos, pb.WORLD_FRAME,
-                                  physicsClientId=c)
+            pb.applyExternalForce(obj.body, -1, force, pos, pb.WORLD_FRAME, physicsClientId=c)
             self.world.step()
             if k % check_every == 0:
                 dp, dg = deviation(self.relative_pose(obj), ref)
@@ -155,8 +228,8 @@ class DisturbanceRig:
         self.world.step(self.world.steps_for(float(d["settle_time"])))
         dp, dg = deviation(self.relative_pose(obj), ref)
         held = bool(dp < float(d["threshold_position"]) and dg < float(d["threshold_angle"]))
-        return TrialResult(held, (float(force[0]), float(force[1])), contacts, dp, dg,
-                           max(max_dp, dp), max(max_dg, dg), tuple(float(v) for v in ref))
+        return TrialResult(held, (force[0], force[1]), contacts, dp, dg, max(max_dp, dp),
+                           max(max_dg, dg), tuple(float(v) for v in ref))
 
     def close(self) -> None:
         """Release the physics client and temporary files."""

@@ -26,6 +26,7 @@ JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint",
 PIN_LINKS = ("pin1_link", "pin2_link", "pin3_link", "pin4_link")
 
 
+BELT_ERP = 0.5  # position correction of the belt (a velocity-only gear lets the palms drift)
 _LOCK_TOL = 1e-4  # m, a slide this close to its target gets its limits closed
 
 
@@ -69,7 +70,7 @@ class FourPinGripper:
                                         pb.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0],
                                         physicsClientId=c)
         pb.changeConstraint(self.belt, gearRatio=-1.0, maxForce=float(g["belt_max_force"]),
-                            physicsClientId=c)
+                            relativePositionTarget=0.0, erp=BELT_ERP, physicsClientId=c)
         self.max_effort = self.spec.max_effort
         self._slide_target = self.joint_positions()[2:]
         self._locked = np.zeros(4, bool)
