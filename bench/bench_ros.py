@@ -1,8 +1,8 @@
 """
 Benchmark of the ROS graph: /gqs latency, camera throughput, concurrent load (JSON).
 
-Starts gqs_node and sim_node (built workspace, ``. ./env.sh``) on a private ROS domain
-and prints one JSON object:
+Starts gqs_node, then (for the camera part) sim_node, from the built workspace
+(``. ./env.sh``) on a private ROS domain and prints one JSON object:
 
 - ``gqs_latency_ms``: p50/p99/mean round trip of /gqs for a cached object (the planned
   grasp of shape H, repeated ``--calls`` times; target p50 < 10 ms);
@@ -30,6 +30,7 @@ import numpy as np
 import rclpy
 from fourpin_gqs.conversions import msg_to_image
 from fourpin_gqs.processes import Processes
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -39,8 +40,8 @@ from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 
 def wait_future(node: Node, future: Any, timeout: float) -> Any:
-    """Spin ``node`` until ``future`` is done; TimeoutError after ``timeout`` s."""
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    """Spin ``node``'s executor until ``future`` is done; TimeoutError after ``timeout`` s."""
+    node.executor.spin_until_future_complete(future, timeout_sec=timeout)
     if not future.done():
         raise TimeoutError(f'no answer within {timeout} s')
     return future.result()
@@ -82,11 +83,11 @@ def bench_camera(node: Node, seconds: float) -> dict[str, Any]:
                                    qos_profile_sensor_data)
     deadline = time.perf_counter() + 30.0
     while not stamps and time.perf_counter() < deadline:  # wait for the first frame
-        rclpy.spin_once(node, timeout_sec=0.1)
+        node.executor.spin_once(timeout_sec=0.1)
     stamps.clear()
     end = time.perf_counter() + seconds
     while time.perf_counter() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        node.executor.spin_once(timeout_sec=0.05)
     node.destroy_subscription(sub)
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
     return {'delivered_hz': rate, 'messages': len(stamps), 'seconds': seconds,
@@ -126,7 +127,7 @@ def bench_load(node: Node, req: EvaluateGrasp.Request, clients: int, calls: int,
         send(i)
     end = t0 + timeout
     while not done.is_set() and time.perf_counter() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        node.executor.spin_once(timeout_sec=0.1)
     wall = time.perf_counter() - t0
     bar.close()
     answered_n = sum(ok) + sum(failed)
@@ -150,9 +151,10 @@ def main(argv: list[str] | None = None) -> None:
     procs = Processes(Path(tempfile.mkdtemp(prefix='fourpin_bench_')), env)
     rclpy.init(domain_id=args.domain)
     node = Node('bench_ros')
+    executor = SingleThreadedExecutor()  # one executor for every wait (node.executor)
+    executor.add_node(node)
     try:
         procs.start('fourpin_gqs', 'gqs_node')
-        procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={args.camera_rate}'])
         plan_cli = node.create_client(PlanGrasp, '/plan_grasp')
         if not plan_cli.wait_for_service(timeout_sec=60.0):
             procs.check()
@@ -162,12 +164,15 @@ def main(argv: list[str] | None = None) -> None:
             raise RuntimeError(f'/plan_grasp failed: {planned.message}')
         req = gqs_request(planned.grasp, 'H')
         out = {'gqs_latency_ms': bench_latency(node, req, args.calls),
-               'camera': dict(bench_camera(node, args.camera_seconds),
-                              configured_hz=args.camera_rate),
                'load': bench_load(node, req, args.clients, args.load_calls, 120.0)}
+        # the simulator last: its physics and rendering would load the CPU of the above
+        procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={args.camera_rate}'])
+        out['camera'] = dict(bench_camera(node, args.camera_seconds),
+                             configured_hz=args.camera_rate)
         procs.check()
         print(json.dumps(out, indent=2))
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
         procs.stop()

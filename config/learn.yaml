@@ -37,12 +37,18 @@ vae:
   threads: 1                    # the cores are shared; one thread wastes none spinning
   seed: 2
 
-# The policy's action, normalised to [-1, 1]^6: p1, p2, r over config/gripper.yaml ranges
-# and the grasp frame {G} in the observation frame {C}: (x, y) within +-grasp_offset,
-# theta within +-grasp_rotation (a half turn suffices: turning by pi swaps p1 and p2).
+# The policy's action, normalised to [-1, 1]^6, read relative to the silhouette seen in
+# the image (fourpin.learn.action.ActionMap): theta = grasp_rotation * a5 (rad, a half turn
+# suffices: turning by pi swaps p1 and p2); with L, W the extents along x_G, y_G:
+# p1|p2 = L * (p_scale + p_span * a0|a1), r = r_span * L * a2, origin of {G} at the
+# extents' mid-points + offset_span * (L * a3, W * a4).
 env:
-  grasp_offset: 0.020           # m
   grasp_rotation: 1.5707963267948966   # rad
+  prior:
+    p_scale: 0.85
+    p_span: 0.45
+    r_span: 0.5
+    offset_span: 0.25
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
   pool_objects: 1000            # training objects the env samples (first ones of the dataset)
 

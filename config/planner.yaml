@@ -17,6 +17,8 @@ planner:
   coarse_x_stride: 4      # -> 1 mm
   p_values: 6             # coarse samples of p1 and of p2 over their ranges
   r_values: 5             # coarse samples of r over its range
+  fallback_p_values: 10   # the finer grid searched when the coarse one finds no grasp
+  fallback_r_values: 9
   window: 3               # cells, the ring radius of the coarse depth lower bound
   candidates: 24          # coarse minima refined exactly and tested for closure
   refine_rounds: 2        # (p1, p2, r) local refinement rounds around the best grasp

@@ -34,8 +34,12 @@ vae:
   seed: 2
 
 env:
-  grasp_offset: 0.020
   grasp_rotation: 1.5707963267948966
+  prior:
+    p_scale: 0.85
+    p_span: 0.45
+    r_span: 0.5
+    offset_span: 0.25
   collision_penalty: 0.05
   pool_objects: 1000
 

@@ -9,10 +9,10 @@ from gymnasium.utils.env_checker import check_env
 from fourpin import config
 from fourpin import polygon as P
 from fourpin.gripper import pins_from_params
-from fourpin.learn.action import ActionScale, execute, object_in_grasp
+from fourpin.learn.action import ActionMap, execute, object_in_grasp
 from fourpin.learn.dataset import make_renderer, sample_view_poses
 from fourpin.learn.env import GraspEnv, LatentObservation, Pool
-from fourpin.learn.observation import Observer, compose
+from fourpin.learn.observation import Observer, compose, support_function
 from fourpin.learn.vae import ConvVAE, Encoder, VAEConfig
 from fourpin.random_objects import training_set
 
@@ -27,8 +27,8 @@ def pool() -> Pool:
     poses = sample_view_poses(polys, ids, config.load("learn")["view"], rng)
     render, observe = make_renderer("model"), Observer(SIZE, canonical=True, crop=0.096)
     obs = [observe(render(polys[i], p)) for i, p in zip(ids, poses, strict=True)]
-    images, frames = np.stack([o[0] for o in obs]), np.stack([o[1] for o in obs])
-    return Pool(images, frames, ids, poses, polys)
+    return Pool(np.stack([o.image for o in obs]), np.stack([o.frame for o in obs]),
+                np.stack([o.support for o in obs]), ids, poses, polys)
 
 
 def test_check_env_image_and_latent(pool: Pool) -> None:
@@ -47,7 +47,7 @@ def test_one_step_episode_reward_is_the_executed_grasp(pool: Pool) -> None:
     _, reward, terminated, truncated, info = env.step(action)
     assert terminated and not truncated
     oid = int(pool.object_ids[5])
-    phys = env.scale.to_physical(action)
+    phys = env.action_map.to_physical(action, pool.supports[5])
     phys[3:] = compose(pool.frames[5], phys[3:])
     out = execute(pool.scorer(oid), pool.polygons[oid], phys, pool.view_poses[5],
                   env.collision_penalty)
@@ -57,14 +57,28 @@ def test_one_step_episode_reward_is_the_executed_grasp(pool: Pool) -> None:
         assert reward > 1.0
 
 
-def test_action_scale_round_trip_and_ranges() -> None:
-    scale = ActionScale.from_config(config.load("learn")["env"])
-    a = np.random.default_rng(0).uniform(-1, 1, (50, 6))
-    np.testing.assert_allclose(scale.to_normalised(scale.to_physical(a)), a, atol=1e-12)
-    np.testing.assert_allclose(scale.to_physical(-np.ones(6)), scale.low)
-    np.testing.assert_allclose(scale.to_physical(3 * np.ones(6)), scale.high)  # clipped
-    with pytest.raises(ValueError, match="grasp_offset"):
-        ActionScale.from_config({"grasp_offset": 0.0, "grasp_rotation": 1.0})
+def test_action_map_is_relative_to_the_silhouette() -> None:
+    env_cfg = config.load("learn")["env"]
+    amap = ActionMap.from_config(env_cfg)
+    # a 0.05 x 0.03 m rectangle whose extents are centred at (0.004, -0.002) in {C}
+    rect = np.array([[-0.025, -0.015], [0.025, -0.015], [0.025, 0.015], [-0.025, 0.015]])
+    support = support_function(rect + [0.004, -0.002])
+    p1, p2, r, gx, gy, th = amap.to_physical(np.zeros(6), support)
+    pr = env_cfg["prior"]
+    np.testing.assert_allclose([p1, p2, r, gx, gy, th],
+                               [0.05 * pr["p_scale"]] * 2 + [0.0, 0.004, -0.002, 0.0], atol=1e-9)
+    # theta = pi/2: the grasp's x axis runs along the rectangle's short side
+    a = np.r_[1.0, -1.0, 0.0, 0.0, 0.0, 1.0]
+    p1, p2, r, gx, gy, th = amap.to_physical(a, support)
+    assert th == pytest.approx(env_cfg["grasp_rotation"])
+    assert p1 == pytest.approx(np.clip(0.03 * (pr["p_scale"] + pr["p_span"]), 0.01, 0.08))
+    assert p2 == pytest.approx(max(0.03 * (pr["p_scale"] - pr["p_span"]), 0.01))
+    np.testing.assert_allclose([gx, gy], [0.004, -0.002], atol=1e-9)
+    # out-of-range actions are clipped, and every output lies in the gripper's ranges
+    wild = amap.to_physical(np.full(6, 5.0), support)
+    np.testing.assert_allclose(wild, amap.to_physical(np.ones(6), support))
+    with pytest.raises(ValueError, match="grasp_rotation"):
+        ActionMap.from_config({**env_cfg, "grasp_rotation": 0.0})
 
 
 def test_object_in_grasp_composes_frames() -> None:

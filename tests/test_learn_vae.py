@@ -56,10 +56,12 @@ def test_save_load_round_trip(tmp_path) -> None:
 
 def test_dataset_layout_and_object_position(tmp_path) -> None:
     c = copy.deepcopy(config.load("learn"))
-    c["dataset"].update(path=str(tmp_path / "d.npy"), n_images=6, n_objects=3, image_size=64)
+    c["dataset"].update(path=str(tmp_path / "d.npy"), n_images=6, n_objects=3, image_size=64,
+                        canonical=False)
     ds = dataset.Dataset.open(dataset.generate(c, progress=False))
     assert ds.images.shape == (6, 64, 64, 3) and ds.images.dtype == np.uint8
     assert set(ds.object_ids.tolist()) == {0, 1, 2}
+    assert ds.frames.shape == (6, 3) and ds.supports.shape == (6, 72)
     cam = CameraModel.from_config()
     for img, pose in zip(ds.images, ds.view_poses, strict=True):
         dark = img.mean(axis=2) < 128          # the object is dark on a light table
@@ -73,9 +75,10 @@ def test_shipped_vae_loads_and_encodes() -> None:
     path = dataset.resolve(config.load("learn")["vae"]["path"])
     model, meta = vae.load(path)
     enc = vae.Encoder(model)
-    render = dataset.make_renderer("model", enc.image_size)
+    render, observe = dataset.make_renderer("model"), dataset.make_observer(config.load("learn"))
     polys = test_set(2)
-    imgs = np.stack([render(polys[0], np.zeros(3)), render(polys[1], np.array([0.01, 0, 1.0]))])
+    imgs = np.stack([observe(render(polys[0], np.zeros(3))).image,
+                     observe(render(polys[1], np.array([0.01, 0, 1.0]))).image])
     z = enc(imgs)
     assert z.shape == (2, 128) and np.isfinite(z).all()
     assert np.linalg.norm(z[0] - z[1]) > 1e-3

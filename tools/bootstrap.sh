@@ -41,6 +41,14 @@ fi
 # quick, so it runs every time (a reinstalled wheel brings the bad paths back).
 "$venv/bin/python" "$root/tools/fix_wheel_cmake_paths.py" "$venv"
 
+# The venv is an ament prefix (env.sh); colcon warns about a prefix without a
+# local_setup file on every call. env.sh does the venv's set-up, so these are empty.
+for ext in sh bash zsh; do
+  [ -f "$venv/local_setup.$ext" ] \
+    || echo "# fourpin: the venv's environment is set by env.sh (nothing to do here)" \
+      > "$venv/local_setup.$ext"
+done
+
 # Build prerequisites of the rosidl package: CMake (also on PyPI) and a C/C++ compiler.
 if ! command -v cmake >/dev/null && [ ! -x "$venv/bin/cmake" ]; then
   say "no cmake on PATH: installing the PyPI cmake and ninja into the venv"

@@ -3,7 +3,7 @@ sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node.
 
 Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time. Publishes
 ``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
-camera) and ``/joint_states`` (the six UR5e joints, then the gripper's) at their own
+camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the six UR5e joints, then the gripper's) at their own
 rates, and ``/clock``; every header stamp is simulated time. Follows
 ``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
 driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``.
@@ -41,6 +41,7 @@ from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, SpawnObject
 
 CAMERA_FRAME = 'camera_link'
+SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
 
 
@@ -107,6 +108,7 @@ class SimNode(Node):
 
         self.cell = GraspCell()
         self._behind_warned = False
+        self._frame: tuple[np.ndarray, Image] | None = None
         self._object_name = ''
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._image_pub = self.create_publisher(Image, '/camera/image_raw',
@@ -173,9 +175,22 @@ class SimNode(Node):
         msg.header.stamp = sim_stamp(self.cell.time)
         self._joint_pub.publish(msg)
 
+    def _scene(self) -> np.ndarray:
+        """What the in-hand camera's view depends on: the joints and the object's pose."""
+        parts = [self.cell.joint_state().positions]
+        if self.cell.object is not None:
+            parts.append(frame_pose(self.cell.world, self.cell.object).ravel())
+        return np.concatenate(parts)
+
     def _publish_camera(self) -> None:
         stamp = sim_stamp(self.cell.time)
-        self._image_pub.publish(image_to_msg(self.cell.camera_image(), stamp, CAMERA_FRAME))
+        scene = self._scene()
+        if (self._frame is None or self._frame[0].shape != scene.shape
+                or np.abs(self._frame[0] - scene).max() > SCENE_TOL):  # render what changed
+            self._frame = (scene, image_to_msg(self.cell.camera_image(), frame_id=CAMERA_FRAME))
+        msg = self._frame[1]
+        msg.header.stamp = stamp
+        self._image_pub.publish(msg)
         self._info.header.stamp = stamp
         self._info_pub.publish(self._info)
 

@@ -24,6 +24,7 @@ import numpy as np
 # Modules with a ``register(subparsers)`` function, in help order. Add one line per module.
 _COMMANDS: list[str] = [
     "fourpin.cli",
+    "fourpin.evaluation.table1",
     "fourpin.evaluation.table2",
     "fourpin.evaluation.figures",
     "fourpin.learn.cli",

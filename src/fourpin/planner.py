@@ -2,7 +2,8 @@
 
 Search of the gripper space (p1, p2, r) and of each setting's constraint-region valleys:
 
-1. **Coarse sweep** over a grid of (p1, p2, r) (``config/planner.yaml``), each region on
+1. **Coarse sweep** over a grid of (p1, p2, r) (``config/planner.yaml``; a finer grid
+   when the first finds nothing), each region on
    a coarse (gamma, x) grid built from the object's silhouette tables. Candidates are
    cells that are the minimum of their (2k+1)^2 window, where both pins of each palm
    touch to within the grid's resolution (a four-contact corner), scored by a lower
@@ -71,7 +72,7 @@ class _Candidate:
 class _Search:
     """One object's planning state: the scorer and the coarse-grid settings."""
 
-    def __init__(self, scorer: GraspScorer) -> None:
+    def __init__(self, scorer: GraspScorer, fine: bool = False) -> None:
         cfg = config.load("planner")["planner"]
         self.scorer = scorer
         self.sil = scorer.silhouette
@@ -91,7 +92,8 @@ class _Search:
         spec = scorer.spec
         self.ranges = spec.ranges
         self.q_lo, self.q_hi = spec.ranges["q"]
-        n_p, n_r = int(cfg["p_values"]), int(cfg["r_values"])
+        n_p, n_r = ((int(cfg["fallback_p_values"]), int(cfg["fallback_r_values"])) if fine
+                    else (int(cfg["p_values"]), int(cfg["r_values"])))
         self.p1s = np.linspace(*spec.ranges["p1"], n_p)
         self.p2s = np.linspace(*spec.ranges["p2"], n_p)
         self.rs = np.linspace(*spec.ranges["r"], n_r)
@@ -188,13 +190,14 @@ def plan(polygon: np.ndarray, scorer: GraspScorer | None = None) -> PlannedGrasp
     """
     t0 = time.perf_counter()
     scorer = scorer or GraspScorer(polygon)
-    search = _Search(scorer)
     best = None
-    for c in search.coarse()[:search.n_cand]:
-        best = search.verify(c)
+    for fine in (False, True):                 # a finer (p1, p2, r) grid if nothing found
+        search = _Search(scorer, fine)
+        best = next((v for v in map(search.verify, search.coarse()[:search.n_cand])
+                     if v is not None and v.depth >= search.min_depth), None)
         if best is not None:
             break
-    if best is None or best.depth < search.min_depth:
+    if best is None:
         return None
     best = search.refine_params(best)
     q, y = scorer.close(best.p1, best.p2, best.r, best.x, best.gamma)

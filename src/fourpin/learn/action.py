@@ -1,17 +1,26 @@
 """The policy's action and its analytic execution (the env's and the evaluator's physics).
 
-Action (normalised to [-1, 1]^6): ``p1, p2, r`` over the ranges of config/gripper.yaml
-and the grasp frame {G} expressed in the observation's frame {C}
-(:mod:`fourpin.learn.observation`; {C} is the view frame {V}, the gripper frame when the
-image was taken, or its canonical frame centred and aligned on the object's image):
-``gx, gy`` (m) within +-``grasp_offset`` and ``gtheta`` (rad) within +-``grasp_rotation``
-(config/learn.yaml, ``env``). :func:`execute` takes the grasp pose already in {V}.
+Action ``a`` (normalised to [-1, 1]^6), read by :class:`ActionMap` relative to the
+silhouette seen in the image (a prior: ``a = 0`` is a sensible grasp of any object):
+
+* ``theta = grasp_rotation * a5``: orientation of the grasp frame {G} in the observation
+  frame {C} (:mod:`fourpin.learn.observation`); a half turn suffices, since turning the
+  gripper by pi swaps p1 and p2;
+* ``L``, ``W``: the silhouette's extents along x_G and y_G (from its support function),
+  ``m_x``, ``m_y``: the mid-points of those extents;
+* ``p1, p2 = L * (p_scale + p_span * a0|a1)``, ``r = r_span * L * a2`` (clipped to the
+  ranges of config/gripper.yaml);
+* the origin of {G} at ``(m_x + offset_span * L * a3, m_y + offset_span * W * a4)`` along
+  (x_G, y_G).
+
+The physical action is (p1, p2, r, gx, gy, gtheta): gripper parameters (m) and the pose
+of {G} in {C} (m, rad); :func:`execute` takes it with the pose already mapped to {V}.
 q and the object's final y are not chosen: the palms close from fully open (q_max) until
 they touch, which fixes them (Eq. 6), and the closing squeeze settles the object into the
 local minimum of q(x, gamma).
 
 Deviation from the paper: it outputs joint targets tau1..tau6 of the UR5e; here the
-planar grasp pose in {V} is the output and the grasp node turns it into joint targets by
+planar grasp pose is the output and the grasp node turns it into joint targets by
 inverse kinematics.
 """
 
@@ -24,37 +33,51 @@ import numpy as np
 
 from fourpin import polygon as P
 from fourpin.gripper import GripperParams, GripperSpec, default_spec, pins_from_params
+from fourpin.learn.observation import support_at
 
-ACTION_NAMES = ("p1", "p2", "r", "gx", "gy", "gtheta")
+ACTION_NAMES = ("p1", "p2", "r", "x", "y", "theta")
 
 
 @dataclass(frozen=True)
-class ActionScale:
-    """Affine map between the normalised action [-1, 1]^6 and physical units (m, rad)."""
+class ActionMap:
+    """Normalised action + silhouette support -> physical action (module docstring)."""
 
-    low: np.ndarray
-    high: np.ndarray
+    p_scale: float
+    p_span: float
+    r_span: float
+    offset_span: float
+    rotation: float
+    spec: GripperSpec
 
     @classmethod
     def from_config(cls, env_cfg: dict[str, Any], spec: GripperSpec | None = None
-                    ) -> ActionScale:
+                    ) -> ActionMap:
         """Build from the ``env`` section of config/learn.yaml and the gripper ranges."""
-        spec = spec or default_spec()
-        off, rot = float(env_cfg["grasp_offset"]), float(env_cfg["grasp_rotation"])
-        if off <= 0 or not 0 < rot <= np.pi:
-            raise ValueError(f"need grasp_offset > 0 m and 0 < grasp_rotation <= pi rad, "
-                             f"got {off}, {rot}")
-        lo, hi = spec.low_high(("p1", "p2", "r"))
-        return cls(np.r_[lo, -off, -off, -rot], np.r_[hi, off, off, rot])
+        pr = env_cfg["prior"]
+        rot = float(env_cfg["grasp_rotation"])
+        if not 0 < rot <= np.pi:
+            raise ValueError(f"need 0 < grasp_rotation <= pi rad, got {rot}")
+        vals = [float(pr[k]) for k in ("p_scale", "p_span", "r_span", "offset_span")]
+        if min(vals) < 0 or vals[0] <= 0:
+            raise ValueError(f"prior spans must be >= 0 and p_scale > 0, got {vals}")
+        return cls(*vals, rot, spec or default_spec())
 
-    def to_physical(self, action: np.ndarray) -> np.ndarray:
-        """Clip a normalised (..., 6) action to [-1, 1] and map it to physical units."""
+    def to_physical(self, action: np.ndarray, support: np.ndarray) -> np.ndarray:
+        """Clip ``action`` (6,) to [-1, 1]; return (p1, p2, r, gx, gy, gtheta) with the grasp
+        pose in {C} (m, rad), sized by the silhouette ``support`` (SUPPORT_ANGLES,) in {C}."""
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        return self.low + (a + 1.0) * 0.5 * (self.high - self.low)
-
-    def to_normalised(self, physical: np.ndarray) -> np.ndarray:
-        """Inverse of :meth:`to_physical` (no clipping)."""
-        return 2.0 * (np.asarray(physical, dtype=float) - self.low) / (self.high - self.low) - 1.0
+        th = self.rotation * a[5]
+        h = support_at(support, th + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+        length, width = h[0] + h[1], h[2] + h[3]
+        mx, my = (h[0] - h[1]) / 2, (h[2] - h[3]) / 2
+        rng = self.spec.ranges
+        p1 = np.clip(length * (self.p_scale + self.p_span * a[0]), *rng["p1"])
+        p2 = np.clip(length * (self.p_scale + self.p_span * a[1]), *rng["p2"])
+        r = np.clip(self.r_span * length * a[2], *rng["r"])
+        ox = mx + self.offset_span * length * a[3]
+        oy = my + self.offset_span * width * a[4]
+        c, s = np.cos(th), np.sin(th)
+        return np.array([p1, p2, r, c * ox - s * oy, s * ox + c * oy, th])
 
 
 def object_in_grasp(view_pose: np.ndarray, grasp_in_view: np.ndarray) -> np.ndarray:

@@ -8,9 +8,10 @@ resolution, then turned into the observation image by
 Layout on disk (``dataset.path`` of config/learn.yaml, under the git-ignored ``data/``):
 ``<path>`` is a uint8 ``.npy`` of shape (N, S, S, 3) written as a memmap (the paper's
 120,000 x 256 x 256 x 3 never has to fit in memory) and ``<path>.meta.npz`` holds, per
-image, ``object_ids``, ``view_poses`` (x, y, gamma) of the object in {V} and ``frames``
-(x, y, theta) of the observation's frame {C} in {V} (m, rad). The meta file is written
-last, so a dataset without it is incomplete.
+image, ``object_ids``, ``view_poses`` (x, y, gamma) of the object in {V}, ``frames``
+(x, y, theta) of the observation's frame {C} in {V} (m, rad) and ``supports``, the
+silhouette's support function in {C} (m). The meta file is written last, so a dataset
+without it is incomplete.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from tqdm import tqdm
 
 from fourpin import config
 from fourpin import polygon as P
-from fourpin.learn.observation import Observer
+from fourpin.learn.observation import SUPPORT_ANGLES, Observer
 
 Renderer = Callable[[np.ndarray, np.ndarray], np.ndarray]
 RENDERERS = ("model", "pybullet")
@@ -86,6 +87,7 @@ class Dataset:
     object_ids: np.ndarray
     view_poses: np.ndarray
     frames: np.ndarray
+    supports: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -103,7 +105,7 @@ class Dataset:
             meta = {k: m[k] for k in m.files}
         images = np.load(path, mmap_mode="r")
         return cls(images, meta.pop("object_ids"), meta.pop("view_poses"), meta.pop("frames"),
-                   meta)
+                   meta.pop("supports"), meta)
 
 
 def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True) -> Path:
@@ -126,13 +128,15 @@ def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_path.unlink(missing_ok=True)
     images = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
-    frames = np.zeros((n, 3))
+    frames, supports = np.zeros((n, 3)), np.zeros((n, SUPPORT_ANGLES), np.float32)
     for i in tqdm(range(n), desc="render", unit="img", disable=not progress):
-        images[i], frames[i] = observe(render(polys[ids[i]], poses[i]))
+        ob = observe(render(polys[ids[i]], poses[i]))
+        images[i], frames[i], supports[i] = ob.image, ob.frame, ob.support
     images.flush()
     del images
     tmp = Path(str(meta_path) + ".tmp.npz")
-    np.savez(tmp, object_ids=ids, view_poses=poses, frames=frames, image_size=size,
+    np.savez(tmp, object_ids=ids, view_poses=poses, frames=frames, supports=supports,
+             image_size=size,
              n_objects=len(polys), seed=int(d["seed"]), renderer=str(d["renderer"]))
     tmp.replace(meta_path)
     return path

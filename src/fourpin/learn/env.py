@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from fourpin.gripper import GripperSpec, default_spec
-from fourpin.learn.action import ActionScale, execute
+from fourpin.learn.action import ActionMap, execute
 from fourpin.learn.observation import compose
 from fourpin.learn.vae import Encoder
 
@@ -26,19 +26,21 @@ class Pool:
     """Pre-rendered samples plus lazily cached GraspScorers.
 
     Per sample: observation ``images`` (uint8), ``frames`` (x, y, theta) of the image's
-    frame {C} in {V}, ``object_ids`` (into ``polygons``) and the object's ``view_poses``
-    (x, y, gamma) in {V} (m, rad).
+    frame {C} in {V}, the silhouette ``supports`` in {C}, ``object_ids`` (into
+    ``polygons``) and the object's ``view_poses`` (x, y, gamma) in {V} (m, rad).
     """
 
-    def __init__(self, images: np.ndarray, frames: np.ndarray, object_ids: np.ndarray,
-                 view_poses: np.ndarray, polygons: list[np.ndarray]) -> None:
-        if not len(images) == len(frames) == len(object_ids) == len(view_poses) > 0:
-            raise ValueError("pool needs equally many (>0) images, frames, object ids and "
-                             "view poses")
+    def __init__(self, images: np.ndarray, frames: np.ndarray, supports: np.ndarray,
+                 object_ids: np.ndarray, view_poses: np.ndarray,
+                 polygons: list[np.ndarray]) -> None:
+        if not (len(images) == len(frames) == len(supports) == len(object_ids)
+                == len(view_poses) > 0):
+            raise ValueError("pool needs equally many (>0) images, frames, supports, object "
+                             "ids and view poses")
         if int(np.max(object_ids)) >= len(polygons):
             raise ValueError(f"object id {int(np.max(object_ids))} has no polygon "
                              f"({len(polygons)} given)")
-        self.images, self.frames = images, frames
+        self.images, self.frames, self.supports = images, frames, supports
         self.object_ids, self.view_poses = object_ids, view_poses
         self.polygons = polygons
         self._scorers: dict[int, Any] = {}
@@ -57,9 +59,10 @@ class Pool:
         if max_objects is not None and max_objects < n_obj:
             keep = np.flatnonzero(ds.object_ids < max_objects)
             n_obj = max_objects
-            return cls(ds.images[keep], ds.frames[keep], ds.object_ids[keep],
-                       ds.view_poses[keep], training_set(n_obj))
-        return cls(ds.images, ds.frames, ds.object_ids, ds.view_poses, training_set(n_obj))
+            return cls(ds.images[keep], ds.frames[keep], ds.supports[keep],
+                       ds.object_ids[keep], ds.view_poses[keep], training_set(n_obj))
+        return cls(ds.images, ds.frames, ds.supports, ds.object_ids, ds.view_poses,
+                   training_set(n_obj))
 
     def scorer(self, object_id: int) -> Any:
         """The object's ``GraspScorer`` (built on first use, then cached)."""
@@ -84,7 +87,7 @@ class GraspEnv(gym.Env):
                  spec: GripperSpec | None = None) -> None:
         self.pool = pool
         self.gripper = spec or default_spec()
-        self.scale = ActionScale.from_config(env_cfg, self.gripper)
+        self.action_map = ActionMap.from_config(env_cfg, self.gripper)
         self.collision_penalty = float(env_cfg["collision_penalty"])
         self.observation_space = spaces.Box(0, 255, pool.images.shape[1:], np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
@@ -107,7 +110,7 @@ class GraspEnv(gym.Env):
         """Execute the grasp on the current sample; the episode always terminates."""
         i = self.index
         oid = int(self.pool.object_ids[i])
-        phys = self.scale.to_physical(action)
+        phys = self.action_map.to_physical(action, self.pool.supports[i])
         phys[3:] = compose(self.pool.frames[i], phys[3:])  # grasp pose {C} -> {V}
         out = execute(self.pool.scorer(oid), self.pool.polygons[oid], phys,
                       self.pool.view_poses[i], self.collision_penalty, self.gripper)

@@ -5,7 +5,8 @@ view poses (config ``view``, ``evaluate.seed``), the camera image is rendered wi
 dataset's renderer, the policy plans from the image alone, and the grasp is executed
 analytically (:func:`fourpin.learn.action.execute`: descend, settle, close, Eq. 5) on the
 true polygon. Success = the settled grasp is a form closure (GQS > 1). The same samples
-are also scored with uniformly random actions as a baseline. Physical success (with and
+are also scored with uniformly random actions (read by the same
+:class:`~fourpin.learn.action.ActionMap`) as a baseline. Physical success (with and
 without 5 N) is measured through the sim by ``fourpin table2 --method policy``.
 """
 
@@ -19,6 +20,7 @@ from tqdm import tqdm
 
 from fourpin.learn.action import execute
 from fourpin.learn.dataset import make_renderer, sample_view_poses
+from fourpin.learn.observation import compose
 from fourpin.learn.policy import GraspPolicy
 
 
@@ -52,7 +54,9 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
         rows["reward"].append(out.reward)
         rows["collided"].append(out.collided)
         per_object[j] += out.form_closure / k
-        rand = policy.scale.to_physical(rng.uniform(-1, 1, 6))
+        ob = policy.observer(img)
+        rand = policy.action_map.to_physical(rng.uniform(-1, 1, 6), ob.support)
+        rand[3:] = compose(ob.frame, rand[3:])
         ro = execute(scorer, polys[j], rand, poses[i], pen)
         rows["rand_success"].append(ro.form_closure)
         rows["rand_reward"].append(ro.reward)

@@ -10,14 +10,48 @@ object-top plane (finer pixels for the shape) and area-resized to ``image_size``
 frame {C} = (x, y, theta) in the view frame {V} (m, rad) goes with the image: the policy
 acts in {C}, so it learns shape -> grasp without having to localise the object. With
 ``canonical: false`` the image is only resized and {C} = {V}.
+
+The observation also carries the silhouette's **support function** in {C}:
+``support[k] = max over the object's pixels of (x cos t_k + y sin t_k)`` (m) at
+``t_k = k * 2 pi / SUPPORT_ANGLES``, from the convex hull of the object's pixel centres at
+full resolution. It sizes the action (:class:`fourpin.learn.action.ActionMap`): the
+extent of the object along any direction is ``h(t) + h(t + pi)``.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from fourpin.vision.camera import CameraModel, colours_rgb
+
+SUPPORT_ANGLES = 72  # 5 degree steps over the full turn
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Observation ``image`` (uint8 (S, S, 3)), ``frame`` {C} in {V} (x, y, theta; m, rad)
+    and the silhouette's ``support`` function in {C} (SUPPORT_ANGLES,) (m)."""
+
+    image: np.ndarray
+    frame: np.ndarray
+    support: np.ndarray
+
+
+def support_function(points: np.ndarray) -> np.ndarray:
+    """h(t_k) = max_i (x_i cos t_k + y_i sin t_k) (m) of (M, 2) points, SUPPORT_ANGLES values."""
+    t = np.arange(SUPPORT_ANGLES) * (2 * np.pi / SUPPORT_ANGLES)
+    return (np.asarray(points, float) @ np.stack([np.cos(t), np.sin(t)])).max(axis=0)
+
+
+def support_at(support: np.ndarray, theta: np.ndarray | float) -> np.ndarray:
+    """Linearly interpolated support function at angle(s) ``theta`` (rad, periodic)."""
+    s = np.mod(np.asarray(theta, float) / (2 * np.pi) * SUPPORT_ANGLES, SUPPORT_ANGLES)
+    k = np.floor(s).astype(int)
+    f = s - k
+    return (1 - f) * support[k % SUPPORT_ANGLES] + f * support[(k + 1) % SUPPORT_ANGLES]
 
 
 class Observer:
@@ -35,18 +69,22 @@ class Observer:
         self._table_grey = float(table.astype(float).mean())
         self._table = tuple(int(c) for c in table)
 
-    def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return the observation image and the frame (x, y, theta) of {C} in {V} (m, rad).
+    def __call__(self, rgb: np.ndarray) -> Observation:
+        """Return the observation of a camera image (module docstring).
 
-        Raises ValueError for a non-RGB-uint8 image or (canonical) when no object is seen.
+        Raises ValueError for a non-RGB-uint8 image or when no object is seen.
         """
         img = np.asarray(rgb)
         if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
-        if not self.canonical:
-            return self._resize(img), np.zeros(3)
         cam = self.camera.resize((img.shape[1], img.shape[0]))
-        u, v, theta = self._moments(img)
+        w = self._object_weight(img)
+        vv, uu = np.nonzero(w)
+        hull = cv2.convexHull(np.stack([uu, vv], axis=1).astype(np.float32))[:, 0]
+        hull_v = cam.unproject(hull.astype(float))[:, :2]
+        if not self.canonical:
+            return Observation(self._resize(img), np.zeros(3), support_function(hull_v))
+        u, v, theta = self._moments(w, uu, vv)
         m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
         m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
         side = img.shape[1]
@@ -56,28 +94,42 @@ class Observer:
         warped = cv2.warpAffine(img, m, (side, side), flags=cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_CONSTANT, borderValue=self._table)
         x, y, _ = cam.unproject(np.array([u, v]))
-        return self._resize(warped), np.array([x, y, theta])
+        frame = np.array([x, y, theta])
+        hull_c = inverse_transform(hull_v, frame)
+        return Observation(self._resize(warped), frame, support_function(hull_c))
 
     def _resize(self, img: np.ndarray) -> np.ndarray:
         if img.shape[:2] == (self.size, self.size):
             return np.ascontiguousarray(img)
         return cv2.resize(img, (self.size, self.size), interpolation=cv2.INTER_AREA)
 
-    def _moments(self, img: np.ndarray) -> tuple[float, float, float]:
-        """Centroid (u, v) px and principal-axis angle (rad, {V} = image axes) of the object."""
+    def _object_weight(self, img: np.ndarray) -> np.ndarray:
+        """Per-pixel object weight in [0, 1] (0 on the table); ValueError if no object."""
         grey = img.astype(np.float32).mean(axis=2)
         w = np.clip((self._table_grey - grey) / (self._table_grey - self._obj_grey), 0.0, 1.0)
         w[w < 0.5] = 0.0  # table pixels (shading, noise) carry no weight
-        mo = cv2.moments(w)
-        if mo["m00"] < 4.0:
+        if np.count_nonzero(w) < 4:
             raise ValueError("no object found in the image (nothing darker than the table)")
+        return w
+
+    @staticmethod
+    def _moments(w: np.ndarray, uu: np.ndarray, vv: np.ndarray) -> tuple[float, float, float]:
+        """Centroid (u, v) px and principal-axis angle (rad, {V} = image axes) of the object."""
+        mo = cv2.moments(w)
         u, v = mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]
         theta = 0.5 * np.arctan2(2 * mo["mu11"], mo["mu20"] - mo["mu02"])
-        vv, uu = np.nonzero(w)
         along = (uu - u) * np.cos(theta) + (vv - v) * np.sin(theta)
         if float(np.sum(w[vv, uu] * along**3)) < 0:
             theta += np.pi
         return float(u), float(v), float((theta + np.pi) % (2 * np.pi) - np.pi)
+
+
+def inverse_transform(points: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """(M, 2) points in {V} -> the same points in {C} (m), with {C} = ``frame`` in {V}."""
+    cx, cy, ct = np.asarray(frame, dtype=float)
+    d = np.asarray(points, dtype=float) - np.array([cx, cy])
+    c, s = np.cos(ct), np.sin(ct)
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
 
 
 def compose(frame: np.ndarray, pose: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ from stable_baselines3 import PPO
 from fourpin import config
 from fourpin.gripper import GripperParams, GripperSpec, default_spec
 from fourpin.learn import vae
-from fourpin.learn.action import ActionScale
+from fourpin.learn.action import ActionMap
 from fourpin.learn.dataset import make_observer, resolve
 from fourpin.learn.observation import Observer, compose
 
@@ -61,11 +61,12 @@ class GraspPolicy:
     """Frozen VAE encoder + PPO actor mean; see the module docstring for the output."""
 
     def __init__(self, model: PPO, encoder: vae.Encoder, observer: Observer,
-                 scale: ActionScale, spec: GripperSpec | None = None) -> None:
+                 action_map: ActionMap, spec: GripperSpec | None = None) -> None:
         if observer.size != encoder.image_size:
             raise ValueError(f"observation size {observer.size} px != encoder input "
                              f"{encoder.image_size} px")
-        self.model, self.encoder, self.observer, self.scale = model, encoder, observer, scale
+        self.model, self.encoder, self.observer = model, encoder, observer
+        self.action_map = action_map
         self.spec = spec or default_spec()
         self.model.policy.set_training_mode(False)
 
@@ -82,7 +83,7 @@ class GraspPolicy:
             "vae": cfg["vae"]["path"], "env": cfg["env"], "dataset": cfg["dataset"]}
         model = PPO.load(path, device="cpu")
         encoder = vae.Encoder(vae.load(resolve(meta["vae"]))[0])
-        return cls(model, encoder, make_observer(meta), ActionScale.from_config(meta["env"]))
+        return cls(model, encoder, make_observer(meta), ActionMap.from_config(meta["env"]))
 
     @torch.no_grad()
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -98,9 +99,9 @@ class GraspPolicy:
         object.
         """
         t0 = time.perf_counter()
-        obs, frame = self.observer(rgb)
-        p1, p2, r, gx, gy, gt = self.scale.to_physical(self.act(obs))
-        pose = compose(frame, (gx, gy, gt))
+        ob = self.observer(rgb)
+        p1, p2, r, gx, gy, gt = self.action_map.to_physical(self.act(ob.image), ob.support)
+        pose = compose(ob.frame, (gx, gy, gt))
         q_open = self.spec.ranges["q"][1]
         return PolicyGrasp(GripperParams(float(p1), float(p2), q_open, float(r)),
                            (float(pose[0]), float(pose[1]), float(pose[2])),

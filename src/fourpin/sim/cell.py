@@ -269,7 +269,7 @@ class GraspCell:
         obj = self.object
         frame = frame_pose(self.world, obj) if frame is None else np.asarray(frame, float)
         g = self.cfg["grasp"]
-        t_grasp = self.grasp_frame(pose, frame)
+        params, pose, t_grasp = self._nearest_symmetric(params, pose, frame)
         t_above = translation(0, 0, float(g["approach_height"])) @ t_grasp
         # open to (p1, p2, q_max, r) while moving above the grasp
         self.gripper.command(self.open_params(params.p1, params.p2, params.r))
@@ -298,6 +298,29 @@ class GraspCell:
             msg += f" (arm reached the pre-grasp within {err * 1000:.1f} mm only)"
         return GraspOutcome(success, contacts, lifted, q_meas, tuple(float(v) for v in closed),
                             dpose, drift, msg)
+
+    def _nearest_symmetric(self, params: GripperParams, pose: tuple[float, float, float],
+                           frame: np.ndarray
+                           ) -> tuple[GripperParams, tuple[float, float, float], np.ndarray]:
+        """The grasp, or its twin with {G} turned by pi about z_G, whichever the wrist
+        reaches with less rotation: turning {G} by pi swaps the palms, so (p1, p2, q, r) at
+        (x, y, gamma) is the same grasp as (p2, p1, q, r) at (-x, -y, gamma + pi)."""
+        twin = (GripperParams(params.p2, params.p1, params.q, params.r),
+                (-pose[0], -pose[1], pose[2] + np.pi))
+        q0 = self.arm.joint_positions()
+        best, cost = None, np.inf
+        for prm, ps in ((params, tuple(pose)), twin):
+            t = self.grasp_frame(ps, frame)
+            try:
+                q = self.gripper_ik(translation(0, 0, 0.1) @ t, q0)
+            except ValueError:
+                continue
+            c = float(np.abs(q - q0)[5])
+            if c < cost:
+                best, cost = (prm, ps, t), c
+        if best is None:
+            raise ValueError("grasp pose out of the UR5e's reach (both gripper yaws)")
+        return best
 
     def object_pose_in_gripper(self) -> np.ndarray:
         """Object pose (x, y, gamma) in {G} (m, m, rad)."""

@@ -20,6 +20,7 @@ A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
 ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
 EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])  # N m
 MAX_VELOCITY = 3.1416  # rad/s, every joint (180 deg/s)
+_IK_WEIGHTS = np.array([4.0, 4.0, 4.0, 1.0, 1.0, 1.0])
 LIMITS = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])  # +- rad
 
 
@@ -158,7 +159,9 @@ def inverse_kinematics(t06: np.ndarray, seed: np.ndarray | None = None) -> np.nd
     if not np.any(ok):
         raise ValueError("every IK solution violates the UR5e joint limits")
     sols = sols[ok]
-    return sols[np.argmin(np.abs(sols - seed).max(axis=1))]
+    # nearest in a metric that keeps the arm's configuration (shoulder, elbow) over the wrist
+    cost = ((sols - seed) ** 2 * _IK_WEIGHTS).sum(axis=1)
+    return sols[np.argmin(cost)]
 
 
 @dataclass(frozen=True)
