@@ -45,8 +45,8 @@ vae:
 env:
   grasp_rotation: 1.5707963267948966   # rad
   prior:
-    p_scale: 0.85
-    p_span: 0.45
+    p_scale: 0.94
+    p_span: 0.4
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
@@ -61,10 +61,11 @@ ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 
   n_epochs: 10
   gamma: 0.99                   # irrelevant: one step per episode
   ent_coef: 0.0
+  log_std_init: -2.5            # initial exploration std 0.08 around the prior (SB3: 0)
   total_episodes: 200000        # = timesteps (one step per episode)
   n_envs: 2
-  vec_env: dummy                # dummy | subproc
-  checkpoint_every: 10240       # episodes between atomic checkpoints
+  vec_env: subproc              # dummy | subproc (measured: subproc 1.4x faster here)
+  checkpoint_every: 4096        # episodes between atomic checkpoints
   run_dir: runs/policy          # checkpoint, TensorBoard logs, progress.csv
   out: models/policy.zip
   threads: 1

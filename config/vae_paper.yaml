@@ -36,8 +36,8 @@ vae:
 env:
   grasp_rotation: 1.5707963267948966
   prior:
-    p_scale: 0.85
-    p_span: 0.45
+    p_scale: 0.94
+    p_span: 0.4
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05
@@ -52,6 +52,7 @@ ppo:
   n_epochs: 10
   gamma: 0.99
   ent_coef: 0.0
+  log_std_init: -2.5            # initial exploration std 0.08 around the prior (SB3: 0)
   total_episodes: 200000
   n_envs: 2
   vec_env: dummy

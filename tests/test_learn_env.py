@@ -38,6 +38,11 @@ def test_check_env_image_and_latent(pool: Pool) -> None:
     check_env(latent, skip_render_check=True)
     obs, _ = latent.reset(seed=1)
     assert obs.shape == (8,) and obs.dtype == np.float32
+    # the precomputed pool latents are the encoder's own
+    fast = LatentObservation(env, latent.encoder, precompute=True)
+    for i in (0, 7):
+        np.testing.assert_allclose(fast.reset(options={"index": i})[0],
+                                   latent.encoder(pool.images[i]), rtol=1e-5, atol=1e-6)
 
 
 def test_one_step_episode_reward_is_the_executed_grasp(pool: Pool) -> None:

@@ -47,7 +47,7 @@ def test_ur5e_joint_names_limits_and_masses():
     root = ET.parse(URDF_DIR / "ur5e.urdf").getroot()
     joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") == "revolute"}
     assert tuple(joints) == ur5e.JOINT_NAMES
-    for (name, j), effort, lim in zip(joints.items(), ur5e.EFFORT, ur5e.LIMITS):
+    for (name, j), effort, lim in zip(joints.items(), ur5e.EFFORT, ur5e.LIMITS, strict=True):
         limit = j.find("limit")
         assert float(limit.get("effort")) == effort
         assert float(limit.get("velocity")) == pytest.approx(np.pi, abs=1e-3)

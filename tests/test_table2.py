@@ -19,14 +19,14 @@ CONTRACT_KEYS = {"success_rate", "success_rate_5n", "planning_time_s"}
 
 def _trial(i: int, held: bool, held_5n: bool, t: float = 0.1, failure: str = "",
            beyond: tuple[bool, ...] = ()) -> Trial:
-    return Trial(i, 0, True, True, held, held_5n, beyond, t, failure, "")
+    return Trial(i, 0, True, True, held, held_5n, beyond, t, (), failure, "")
 
 
 def test_summarise_counts_rates_and_failures() -> None:
     trials = [_trial(0, True, True, 0.1, beyond=(True,)),
               _trial(1, True, False, 0.3, "disturbance", (False,)),
               _trial(2, False, False, 0.2, "contacts", (False,)),
-              Trial(3, 0, False, False, False, False, (False,), math.nan, "no_grasp", "")]
+              Trial(3, 0, False, False, False, False, (False,), math.nan, (), "no_grasp", "")]
     res = summarise("planner", trials, 4, 1, 7, 5.0, 1, 2.0, (10.0,))
     assert CONTRACT_KEYS <= set(res)
     assert res["success_rate"] == 0.5 and res["success_rate_5n"] == 0.25
@@ -68,6 +68,8 @@ def test_inverse_planar_undoes_the_pose(pose: tuple[float, float, float]) -> Non
     ({"beyond": (3.0,)}, "beyond"),
     ({"beyond": (20.0, 10.0)}, "beyond"),
     ({"workers": 0}, "workers"),
+    ({"method": "policy", "contour": "true"}, "contour"),
+    ({"contour": "sketch"}, "contour"),
 ])
 def test_run_refuses_bad_arguments(kwargs: dict, match: str) -> None:
     args = {"method": "planner", **kwargs}

@@ -89,7 +89,7 @@ def _cylinder_link(name: str, mass: float, radius: float, start: tuple[float, fl
                    end: tuple[float, float, float], material: str, collide: bool = True) -> str:
     """A link whose geometry is one cylinder from ``start`` to ``end`` (axis along x or z)."""
     length = math.dist(start, end)
-    centre = tuple((s + e) / 2 for s, e in zip(start, end))
+    centre = tuple((s + e) / 2 for s, e in zip(start, end, strict=True))
     along_x = abs(end[0] - start[0]) > 1e-9
     rpy = (0.0, math.pi / 2, 0.0) if along_x else (0.0, 0.0, 0.0)
     shape = f'<cylinder radius="{_f(radius)}" length="{_f(length)}"/>'
@@ -136,7 +136,7 @@ def ur5e_body() -> str:
     }
     parent, origin = "base_link", ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     for (jname, d, a, alpha), link, effort, limit in zip(UR5E_DH, UR5E_LINKS, UR5E_EFFORT,
-                                                         UR5E_LIMIT):
+                                                         UR5E_LIMIT, strict=True):
         start, end = segments[link]
         material = "ur_blue" if link in ("shoulder_link", "wrist_1_link", "wrist_3_link") \
             else "ur_grey"

@@ -10,6 +10,7 @@ query is a lookup. Invalid requests answer ``success: false`` with the reason.
 from __future__ import annotations
 
 import hashlib
+import sys
 import time
 import traceback
 from collections import OrderedDict
@@ -19,6 +20,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -79,6 +81,7 @@ class GqsNode(Node):
         self.declare_parameter(
             'cache_size', 64, ParameterDescriptor(
                 description='Objects whose scorer and plan are kept in memory (LRU).',
+                read_only=True,
                 integer_range=[IntegerRange(from_value=1, to_value=4096, step=1)]))
         size = self.get_parameter('cache_size').value
         self._scorers = LruCache(size)
@@ -175,6 +178,13 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
+        print(f'gqs_node: {e}', file=sys.stderr)
+        raise SystemExit(2) from e
+    except Exception:
+        if rclpy.ok():
+            raise
+        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
     finally:
         if node is not None:
             node.destroy_node()

@@ -9,7 +9,8 @@ Sequence of ``/fourpin/execute_grasp`` (ExecuteGrasp), all through topics and se
    object's top face, centred on it, and a fresh image is taken;
 3. choose the grasp {G} in {V}: ``method`` ``policy`` runs the VAE+PPO policy on the image
    (``fourpin.learn.policy.GraspPolicy``), ``planner`` calls ``/plan_grasp`` with
-   ``use_camera`` (the object frame is then {V}; {G} in {V} is the inverse of the pose);
+   the cross-section recovered from this very image (the object frame is then {V}; {G}
+   in {V} is the inverse of the planned pose);
 4. execute: spread the pins (p1, p2, r) with the palms open, descend straight down to the
    grasp height (UR5e joint targets by analytic IK, ``fourpin.sim.ur5e``) on
    ``/scaled_joint_trajectory_controller/joint_trajectory``, close the palms with the
@@ -17,7 +18,8 @@ Sequence of ``/fourpin/execute_grasp`` (ExecuteGrasp), all through topics and se
 5. measure: ``/sim/disturb`` with no force (held) and with the requested force
    (held under disturbance); release and go back up.
 
-The outcome is the service's response and is published on ``/fourpin/grasp_result``.
+The outcome is the service's response and is published on ``/fourpin/grasp_result``
+(object name from the simulator's latched ``/sim/object``).
 Waits are in simulated time (the header stamps of ``/joint_states``) with wall-clock
 timeouts, so the node works with a simulator running at any real-time factor.
 """
@@ -25,6 +27,7 @@ timeouts, so the node works with a simulator running at any real-time factor.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 import traceback
@@ -34,13 +37,16 @@ from typing import Any
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
-from fourpin_gqs.conversions import msg_to_image, points_to_msgs
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from fourpin_gqs.conversions import msg_to_image, points_to_msgs, polygon_to_msg
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fourpin import config
@@ -116,7 +122,8 @@ class GraspNode(Node):
                         '(/plan_grasp on the camera contour).',
             additional_constraints="one of: 'policy', 'planner'"))
         self.declare_parameter('policy_path', '', ParameterDescriptor(
-            description='PPO policy file (with its .json sidecar); empty: config/learn.yaml.'))
+            description='PPO policy file (with its .json sidecar); empty: config/learn.yaml.',
+            read_only=True))
         self.declare_parameter('joint_speed', float(sim['arm']['max_joint_speed']), _float_param(
             0.05, ur5e.MAX_VELOCITY, 'Fastest joint speed of planned arm motions, rad/s.'))
         self.declare_parameter('search_height', 0.50, _float_param(
@@ -132,6 +139,7 @@ class GraspNode(Node):
                                _float_param(0.1, 30.0, 'Simulated time the disturbance '
                                             'force acts, s.'))
         self._check_method(self.get_parameter('method').value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._spec = default_spec()
         self._camera = CameraModel.from_config()
@@ -144,12 +152,16 @@ class GraspNode(Node):
         self._image: Image | None = None
         self._busy = threading.Lock()
         self._trial = 0
+        self._object_name = ''
 
         io = ReentrantCallbackGroup()
         self.create_subscription(JointState, '/joint_states', self._on_joints, 10,
                                  callback_group=io)
         self.create_subscription(Image, '/camera/image_raw', self._on_image,
                                  qos_profile_sensor_data, callback_group=io)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, '/sim/object', self._on_object, latched,
+                                 callback_group=io)
         self._arm_pub = self.create_publisher(
             JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
         self._gripper_pub = self.create_publisher(GripperCommand, '/fourpin_gripper/command', 10)
@@ -158,13 +170,29 @@ class GraspNode(Node):
         self._disturb_cli = self.create_client(Disturb, '/sim/disturb', callback_group=io)
         self.create_service(ExecuteGrasp, '/fourpin/execute_grasp', self._on_execute,
                             callback_group=MutuallyExclusiveCallbackGroup())
+        if self.get_parameter('method').value == 'policy':
+            try:  # load now (torch, SB3) rather than inside the first trial
+                self._load_policy()
+            except ValueError as e:
+                self.get_logger().warn(f'{e}; policy trials will fail until it exists')
         self.get_logger().info('serving /fourpin/execute_grasp')
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Refuse an unknown ``method`` at run time (ranges are checked by rclpy)."""
+        for p in params:
+            if p.name == 'method' and p.value not in METHODS:
+                return SetParametersResult(successful=False, reason=(
+                    f"method must be one of {', '.join(METHODS)}, got '{p.value}'"))
+        return SetParametersResult(successful=True)
 
     # --- inputs -------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
         with self._lock:
             self._joints = msg
             self._lock.notify_all()
+
+    def _on_object(self, msg: String) -> None:
+        self._object_name = msg.data
 
     def _on_image(self, msg: Image) -> None:
         with self._lock:
@@ -284,8 +312,9 @@ class GraspNode(Node):
 
     def _gripper(self, params: GripperParams, settle: float) -> None:
         """Command the gripper and wait ``settle`` s of simulated time."""
-        self._publish(self._gripper_pub, GripperCommand(p1=params.p1, p2=params.p2, q=params.q,
-                                                 r=params.r, max_effort=self._spec.max_effort))
+        cmd = GripperCommand(p1=params.p1, p2=params.p2, q=params.q, r=params.r,
+                             max_effort=self._spec.max_effort)
+        self._publish(self._gripper_pub, cmd)
         self._sim_sleep(settle)
 
     def _call(self, client: Any, request: Any, name: str) -> Any:
@@ -339,7 +368,12 @@ class GraspNode(Node):
             g = self._load_policy().plan(rgb)
             return g.params, g.grasp_in_view, g.planning_time_s
         t0 = time.perf_counter()
-        res = self._call(self._plan_cli, PlanGrasp.Request(use_camera=True), '/plan_grasp')
+        try:
+            poly = polygon_from_image(rgb, self._camera)
+        except ValueError as e:
+            raise ValueError(f'no object contour in the view image: {e}') from e
+        res = self._call(self._plan_cli, PlanGrasp.Request(polygon=polygon_to_msg(poly)),
+                         '/plan_grasp')
         if not res.success:
             raise ValueError(f'/plan_grasp: {res.message}')
         g = res.grasp
@@ -412,6 +446,7 @@ class GraspNode(Node):
         try:
             method = self._check_method(req.method or self.get_parameter('method').value)
             result.method = method
+            result.object_name = self._object_name
             if req.disturb and not (math.isfinite(req.disturbance_n)
                                     and 0.0 <= req.disturbance_n <= 100.0):
                 raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
@@ -448,9 +483,13 @@ def main(args: list[str] | None = None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as e:  # a bad parameter at start-up
-        print(f'grasp_node: {e}')
+    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
+        print(f'grasp_node: {e}', file=sys.stderr)
         raise SystemExit(2) from e
+    except Exception:
+        if rclpy.ok():
+            raise
+        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
     finally:
         if node is not None:
             node.destroy_node()

@@ -11,16 +11,23 @@ import math
 import os
 import subprocess
 import sys
+import time
 
+import numpy as np
 import pytest
 import rclpy
 from fourpin_gqs.processes import Processes, executable
 from fourpin_policy.grasp_cell import format_table
+from fourpin_policy.grasp_node import planar, top_down
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from fourpin import config
+from fourpin.sim import ur5e
 from fourpin_msgs.msg import GraspResult
-from fourpin_msgs.srv import ExecuteGrasp, SpawnObject
+from fourpin_msgs.srv import EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 3) % 232
 SIM_ARGS = ['-p', 'real_time_factor:=4.0', '-p', 'camera_rate:=10.0']
@@ -32,8 +39,11 @@ class Graph:
     def __init__(self, procs, node, executor):
         """Bundle the processes, the client node and its executor; record grasp results."""
         self.procs, self.node, self.executor = procs, node, executor
-        self.results = []
+        self.results, self.joints = [], []
         node.create_subscription(GraspResult, '/fourpin/grasp_result', self.results.append, 10)
+        node.create_subscription(JointState, '/joint_states', self.joints.append, 10)
+        self.trajectory = node.create_publisher(
+            JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
         self._clients = {}
 
     def call(self, srv_type, name, request, timeout=120.0):
@@ -47,6 +57,19 @@ class Graph:
         self.procs.check()
         assert future.done(), f'{name} did not answer within {timeout} s'
         return future.result()
+
+    def spin_until(self, done, timeout):
+        """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not done():
+            self.procs.check()
+            self.executor.spin_once(timeout_sec=0.05)
+        return bool(done())
+
+    def arm(self):
+        """Latest UR5e joint positions (rad)."""
+        pos = dict(zip(self.joints[-1].name, self.joints[-1].position, strict=True))
+        return np.array([pos[n] for n in ur5e.JOINT_NAMES])
 
 
 @pytest.fixture(scope='module')
@@ -71,6 +94,41 @@ def graph(tmp_path_factory):
         rclpy.try_shutdown(context=ctx)
 
 
+def _view_joints(x, y, seed):
+    """UR5e joints putting the camera view_distance above an object top face at (x, y)."""
+    sim = config.load('sim')
+    bx, by, bz = sim['arm']['base_xyz']
+    base = planar(bx, by, float(sim['arm'].get('base_yaw', 0.0)), bz)
+    housing = planar(0.0, 0.0, 0.0, float(sim['gripper']['housing_height']))
+    z = float(config.load('objects')['height']) + float(config.load('camera')['view_distance'])
+    t06 = np.linalg.inv(base) @ top_down(x, y, z) @ np.linalg.inv(housing)
+    return ur5e.inverse_kinematics(t06, seed)
+
+
+def test_camera_contour_gives_a_form_closure_grasp(graph):
+    """With the camera over the cube: /plan_grasp and /gqs on the camera image agree."""
+    spawn = graph.call(SpawnObject, '/sim/spawn_object',
+                       SpawnObject.Request(shape='cube', x=0.47, y=0.02, yaw=0.4))
+    assert spawn.success, spawn.message
+    assert graph.spin_until(lambda: graph.joints and graph.trajectory.get_subscription_count(),
+                            60.0)
+    goal = _view_joints(0.47, 0.02, graph.arm())
+    msg = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
+    msg.points.append(JointTrajectoryPoint(positions=goal.tolist()))
+    msg.points[-1].time_from_start.sec = 3
+    graph.trajectory.publish(msg)
+    assert graph.spin_until(lambda: np.abs(graph.arm() - goal).max() < 0.002, 60.0)
+    graph.spin_until(lambda: False, 1.0)  # a frame rendered at the view pose
+    planned = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(use_camera=True))
+    assert planned.success, planned.message
+    assert planned.grasp.form_closure
+    g = planned.grasp
+    scored = graph.call(EvaluateGrasp, '/gqs', EvaluateGrasp.Request(
+        use_camera=True, p1=g.p1, p2=g.p2, q=g.q, r=g.r, x=g.x, y=g.y, gamma=g.gamma))
+    assert scored.success, scored.message
+    assert scored.form_closure and all(scored.on_contour)
+
+
 def test_one_grasp_through_the_graph_holds(graph):
     """Spawn the cube, grasp it with the planner: held after the lift and under 5 N."""
     spawn = graph.call(SpawnObject, '/sim/spawn_object',
@@ -81,7 +139,7 @@ def test_one_grasp_through_the_graph_holds(graph):
                      timeout=240.0)
     assert res.success, res.message
     r = res.result
-    assert r.method == 'planner'
+    assert r.method == 'planner' and r.object_name == 'cube'
     assert r.held, res.message
     assert r.held_under_disturbance, res.message
     assert r.disturbance_n == pytest.approx(5.0)

@@ -3,8 +3,9 @@ sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node.
 
 Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time. Publishes
 ``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
-camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the six UR5e joints, then the gripper's) at their own
-rates, and ``/clock``; every header stamp is simulated time. Follows
+camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the
+six UR5e joints, then the gripper's) at their own rates, and ``/clock``; every header
+stamp is simulated time. Follows
 ``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
 driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``.
 The current object's name is latched on ``/sim/object``.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import math
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -24,6 +26,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from fourpin_gqs.conversions import camera_info_msg, image_to_msg, polygon_to_msg
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
@@ -45,8 +48,8 @@ SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
 
 
-def _range(lo: float, hi: float, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, floating_point_range=[
+def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
         FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
 
 
@@ -95,16 +98,17 @@ class SimNode(Node):
         self.declare_parameter('real_time_factor', 1.0, _range(
             1.0, 100.0, 'Simulated seconds per wall second (>= 1: real time or faster).'))
         self.declare_parameter('step_rate', 100.0, _range(
-            10.0, 1000.0, 'Physics timer rate, Hz of wall time.'))
+            10.0, 1000.0, 'Physics timer rate, Hz of wall time.', read_only=True))
         self.declare_parameter('camera_rate', 30.0, _range(
-            0.0, 120.0, 'Camera image rate, Hz of wall time (0: no images).'))
+            0.0, 120.0, 'Camera image rate, Hz of wall time (0: no images).', read_only=True))
         self.declare_parameter('joint_state_rate', 50.0, _range(
-            1.0, 500.0, 'Joint state rate, Hz of wall time.'))
+            1.0, 500.0, 'Joint state rate, Hz of wall time.', read_only=True))
         self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='Seed of the initial object pose.',
+            description='Seed of the initial object pose.', read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
         self.declare_parameter('initial_object', 'H', ParameterDescriptor(
-            description="Shape spawned at start-up (a name of fourpin.shapes; '' for none)."))
+            description="Shape spawned at start-up (a name of fourpin.shapes; '' for none).",
+            read_only=True))
 
         self.cell = GraspCell()
         self._behind_warned = False
@@ -176,7 +180,7 @@ class SimNode(Node):
         self._joint_pub.publish(msg)
 
     def _scene(self) -> np.ndarray:
-        """What the in-hand camera's view depends on: the joints and the object's pose."""
+        """Return what the camera view depends on: the joint positions and the object pose."""
         parts = [self.cell.joint_state().positions]
         if self.cell.object is not None:
             parts.append(frame_pose(self.cell.world, self.cell.object).ravel())
@@ -305,6 +309,13 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
+        print(f'sim_node: {e}', file=sys.stderr)
+        raise SystemExit(2) from e
+    except Exception:
+        if rclpy.ok():
+            raise
+        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
     finally:
         if node is not None:
             node.destroy_node()

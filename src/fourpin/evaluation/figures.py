@@ -159,8 +159,8 @@ def vae_figure(path: Path, cfg: dict[str, Any], n: int = 8) -> dict[str, Any]:
     rng = np.random.default_rng(int(cfg["evaluate"]["seed"]))
     poses = sample_view_poses(polys, np.arange(n), cfg["view"], rng)
     render, observe = make_renderer(cfg["dataset"]["renderer"]), make_observer(cfg)
-    images = np.stack([observe(render(poly, pose))[0] for poly, pose in zip(polys, poses,
-                                                                            strict=True)])
+    images = np.stack([observe(render(poly, pose)).image
+                       for poly, pose in zip(polys, poses, strict=True)])
     vae.reconstruction_png(model, images, path)
     mse = vae.evaluate_mse(model, images, np.arange(n))
     return {"vae": str(vae_path), "held_out_objects": n, "mse": mse,

@@ -75,20 +75,25 @@ def _run_shape(job: tuple[str, Any, int, int, str]) -> dict[str, Any]:
 
 
 def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int = 1,
-        progress: bool = True) -> dict[str, Any]:
-    """Run the experiment; return the JSON-ready result (see the module docstring)."""
+        progress: bool = True, names: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Run the experiment (on ``names``, default the paper's eight shapes); return the
+    JSON-ready result (see the module docstring)."""
     from fourpin.shapes import NAMES
 
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    plans = plan_all(NAMES)
-    jobs = [(n, plans[n][0], trials, seed, friction) for n in NAMES if plans[n][0] is not None]
+    names = NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in PAPER]
+    if unknown:
+        raise ValueError(f"unknown shapes {unknown}; Table 1 has {', '.join(NAMES)}")
+    plans = plan_all(names)
+    jobs = [(n, plans[n][0], trials, seed, friction) for n in names if plans[n][0] is not None]
     bar = tqdm(total=len(jobs), desc=f"table1 ({friction})", unit="shape",
                disable=not progress)
     results: dict[str, dict[str, list[dict[str, Any]]]] = {}
     if workers > 1:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            for job, res in zip(jobs, pool.map(_run_shape, jobs)):
+            for job, res in zip(jobs, pool.map(_run_shape, jobs), strict=True):
                 results[job[0]] = res
                 bar.update()
     else:
@@ -97,10 +102,10 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
             bar.update()
     bar.close()
     rows = []
-    for name in NAMES:
+    for name in names:
         g, t = plans[name]
         row: dict[str, Any] = {"shape": name, "planning_time_s": t, "planned": g is not None,
-                               "paper": dict(zip(COLUMNS, PAPER[name]))}
+                               "paper": dict(zip(COLUMNS, PAPER[name], strict=True))}
         if g is not None:
             row["gqs"] = g.gqs
             row["grasp"] = {"p1": g.params.p1, "p2": g.params.p2, "q": g.params.q,
@@ -111,16 +116,16 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
             row[f"{col}_max_displacement_m"] = max((r["displacement"] for r in trials_),
                                                   default=float("nan"))
         rows.append(row)
-    total = len(NAMES) * trials
+    total = len(names) * trials
     rate = {col: sum(r[col] for r in rows) / total for col in COLUMNS}
     return {
         "friction": friction, "trials": trials, "seed": seed,
         "success_rate": rate["none"], "success_rate_1n": rate["1n"],
         "success_rate_5n": rate["5n"],
         "success_rate_overall": sum(rate.values()) / len(COLUMNS),
-        "planning_time_s": float(np.mean([plans[n][1] for n in NAMES])),
+        "planning_time_s": float(np.mean([plans[n][1] for n in names])),
         "paper": {"success_rate_overall": _paper_overall(),
-                  "rows": {n: dict(zip(COLUMNS, v)) for n, v in PAPER.items()}},
+                  "rows": {n: dict(zip(COLUMNS, v, strict=True)) for n, v in PAPER.items()}},
         "rows": rows,
     }
 

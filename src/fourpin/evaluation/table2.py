@@ -13,7 +13,9 @@ sequence as the ROS ``grasp_node``:
 4. **plan**: ``planner``: the cross-section recovered from the view image
    (:func:`fourpin.vision.contour.polygon_from_image`), then
    :func:`fourpin.planner.plan` (timed); ``policy``: image in, grasp out by
-   :meth:`fourpin.learn.policy.GraspPolicy.plan` (timed);
+   :meth:`fourpin.learn.policy.GraspPolicy.plan` (timed). ``--contour true`` (planner
+   only, a diagnostic) skips steps 2-3 and plans on the object's true cross-section in
+   its own frame, separating the camera's error from the planner's and the physics';
 5. **execute**: :meth:`GraspCell.execute_grasp` (arm approach, p1/p2/r set, palms closed
    with the force limit, contacts checked, lift);
 6. **hold**: no force for the disturbance duration (config/sim.yaml, 5 s); the object must
@@ -50,6 +52,7 @@ import numpy as np
 from tqdm import tqdm
 
 METHODS = ("planner", "policy")
+CONTOURS = ("camera", "true")
 SEARCH_HEIGHT = 0.45  # m, {G} above the table in the locating view (sees the whole workspace)
 
 # Table 2 of the paper: rates as fractions, planning time in s.
@@ -75,6 +78,7 @@ class Trial:
     held_5n: bool              # ... and held under the disturbance force
     held_beyond: tuple[bool, ...]  # ... and held under each larger ``beyond`` force
     planning_time_s: float
+    drift: tuple[tuple[float, float], ...]  # (m, rad) object motion in {G}: hold, 5 N, ...
     failure: str               # "" on full success, else the first stage that failed
     message: str
 
@@ -82,13 +86,20 @@ class Trial:
 class Runner:
     """One cell (and, for ``policy``, one loaded policy) that runs trials."""
 
-    def __init__(self, method: str, policy_path: str | None = None) -> None:
-        """Build the cell; load the policy (``models/policy.zip`` by default) if needed."""
+    def __init__(self, method: str, policy_path: str | None = None,
+                 contour: str = "camera") -> None:
+        """Build the cell; load the policy (``models/policy.zip`` by default) if needed.
+
+        ``contour`` ("camera" or "true") is what the planner plans on (module docstring).
+        """
         from fourpin.sim.cell import GraspCell
 
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-        self.method = method
+        if contour not in CONTOURS or (contour == "true" and method != "planner"):
+            raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the "
+                             f"planner), got {contour!r} for {method!r}")
+        self.method, self.contour = method, contour
         self.policy = None
         if method == "policy":
             from fourpin.learn.policy import GraspPolicy
@@ -138,39 +149,58 @@ class Runner:
         cell.reset()
         cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
         forces = np.random.default_rng([seed, index, k, 1])
+        drift: list[tuple[float, float]] = []
+
+        def push(f: float) -> bool:
+            """Disturb with exactly ``f`` N; record the object's motion in {G}."""
+            from fourpin.sim.disturbance import deviation
+
+            before = cell.object_pose_in_gripper()
+            held = cell.disturb(force_range=(f, f), rng=forces)
+            drift.append(deviation(cell.object_pose_in_gripper(), before))
+            return held
 
         def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
                  grasped: bool = False, held: bool = False) -> Trial:
             return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond), t,
-                         stage, msg)
+                         tuple(drift), stage, msg)
 
-        try:
-            cell.move_to_view(*self._locate())
-            planned = self._plan(cell.camera_image())
-        except ValueError as e:               # no object seen / invalid recovered contour
-            return fail("vision", str(e))
+        frame = None                          # the true contour is in the object's frame
+        if self.contour == "true":
+            from fourpin.planner import plan
+
+            t0 = time.perf_counter()
+            g = plan(poly)
+            planned = None if g is None else (g.params, g.pose, time.perf_counter() - t0)
+        else:
+            try:
+                cell.move_to_view(*self._locate())
+                planned = self._plan(cell.camera_image())
+                frame = cell.view_frame()
+            except ValueError as e:           # no object seen / invalid recovered contour
+                return fail("vision", str(e))
         if planned is None:
             return fail("no_grasp", "the planner found no form-closure grasp")
         params, pose, dt = planned
         try:
-            out = cell.execute_grasp(params, pose, cell.view_frame())
+            out = cell.execute_grasp(params, pose, frame)
         except ValueError as e:               # unreachable or out-of-range grasp
             return fail("execute", str(e), dt, planned=True)
         if not out.success:
             stage = ("contacts" if not all(out.contacts) else
                      "lift" if not out.lifted else "slip")
             return fail(stage, out.message, dt, planned=True)
-        if not cell.disturb(force_range=(0.0, 0.0), rng=forces):
+        if not push(0.0):
             return fail("hold", "moved without force", dt, planned=True, grasped=True)
-        if not cell.disturb(force_range=(force, force), rng=forces):
+        if not push(force):
             return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
                         grasped=True, held=True)
         held_beyond, still = [], True
         for f in beyond:
-            still = still and cell.disturb(force_range=(f, f), rng=forces)
+            still = still and push(f)
             held_beyond.append(still)
-        return Trial(index, k, True, True, True, True, tuple(held_beyond), dt, "",
-                     out.message)
+        return Trial(index, k, True, True, True, True, tuple(held_beyond), dt, tuple(drift),
+                     "", out.message)
 
     def close(self) -> None:
         """Release the cell."""
@@ -188,13 +218,13 @@ def _inverse_planar(pose: tuple[float, float, float]) -> tuple[float, float, flo
 _RUNNER: Runner | None = None
 
 
-def _init_worker(method: str, policy_path: str | None) -> None:
+def _init_worker(method: str, policy_path: str | None, contour: str) -> None:
     global _RUNNER
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
-    _RUNNER = Runner(method, policy_path)
+    _RUNNER = Runner(method, policy_path, contour)
 
 
 def _object_trials(poly: np.ndarray, index: int, trials: int, seed: int, force: float,
@@ -206,10 +236,13 @@ def _object_trials(poly: np.ndarray, index: int, trials: int, seed: int, force: 
 
 def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
-        beyond: tuple[float, ...] = ()) -> dict[str, Any]:
+        beyond: tuple[float, ...] = (), contour: str = "camera") -> dict[str, Any]:
     """Run Table 2 for ``method``; return the JSON-able result (module docstring)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if contour not in CONTOURS or (contour == "true" and method != "planner"):
+        raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the planner), "
+                         f"got {contour!r}")
     if objects < 1 or objects > 100 or trials < 1:
         raise ValueError(f"need 1 <= objects <= 100 and trials >= 1, got {objects}, {trials}")
     if not np.isfinite(force) or force < 0:
@@ -229,7 +262,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
                disable=not progress)
     results: list[Trial] = []
     if workers == 1:
-        _init_worker(method, policy_path)
+        _init_worker(method, policy_path, contour)
         try:
             for i in range(objects):
                 results += _object_trials(polys[i], i, trials, seed, force, beyond)
@@ -239,15 +272,17 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     else:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                  initializer=_init_worker,
-                                 initargs=(method, policy_path)) as pool:
+                                 initargs=(method, policy_path, contour)) as pool:
             futures = [pool.submit(_object_trials, polys[i], i, trials, seed, force, beyond)
                        for i in range(objects)]
             for f in futures:
                 results += f.result()
                 bar.update(trials)
     bar.close()
-    return summarise(method, results, objects, trials, seed, force, workers,
-                     time.monotonic() - t0, beyond)
+    res = summarise(method, results, objects, trials, seed, force, workers,
+                    time.monotonic() - t0, beyond)
+    res["contour"] = contour if method == "planner" else "camera"
+    return res
 
 
 def summarise(method: str, results: list[Trial], objects: int, trials: int, seed: int,
@@ -284,16 +319,17 @@ def format_table(res: dict[str, Any]) -> str:
     """The result as a text table beside the paper's rows."""
     def row(name: str, objects: int, grasps: int, s: int, s5: int, t: float | None) -> str:
         time_s = "-" if t is None else f"{t:.3g}"
-        return (f"{name:<22}{objects:>8}   {f'{s}/{grasps}':>9} ({100 * s / grasps:5.1f}%)"
+        return (f"{name:<30}{objects:>8}   {f'{s}/{grasps}':>9} ({100 * s / grasps:5.1f}%)"
                 f"   {f'{s5}/{grasps}':>9} ({100 * s5 / grasps:5.1f}%)   {time_s:>10}")
 
     f = res["force_n"]
-    lines = [f"{'method':<22}{'objects':>8}   {'no disturbance':>18}   "
+    lines = [f"{'method':<30}{'objects':>8}   {'no disturbance':>18}   "
              f"{f'{f:g} N disturbance':>18}   {'planning [s]':>12}"]
     for name, p in res["paper"].items():
         lines.append(row(name, p["objects"], p["grasps"], p["success"], p["success_5n"],
                          p["planning_time_s"]))
-    lines.append(row(f"ours: {res['method']}", res["objects"], res["grasps"],
+    name = res["method"] + (" (true contour)" if res.get("contour") == "true" else "")
+    lines.append(row(f"ours: {name}", res["objects"], res["grasps"],
                      res["successes"], res["successes_5n"], res["planning_time_s"]))
     fails = ", ".join(f"{k} {v}" for k, v in sorted(res["failures"].items())) or "none"
     lines.append(f"failures by stage: {fails}; wall time {res['wall_s']:.0f} s "
@@ -303,7 +339,7 @@ def format_table(res: dict[str, Any]) -> str:
 
 def _cmd_table2(args: argparse.Namespace) -> int:
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
-              args.policy, not args.no_progress, tuple(args.beyond))
+              args.policy, not args.no_progress, tuple(args.beyond), args.contour)
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -330,6 +366,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
     p.add_argument("--policy", help="policy zip for --method policy (default models/policy.zip)")
+    p.add_argument("--contour", choices=CONTOURS, default="camera",
+                   help="planner input: the camera's recovered contour (default) or the "
+                        "true cross-section (diagnostic)")
     p.add_argument("--out", help="also write the JSON object to this file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -78,7 +77,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     policy = GraspPolicy.load(args.policy, cfg)
     res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json)
-    print(json.dumps(res if args.json else res, indent=None if args.json else 1))
+    print(json.dumps(res, indent=None if args.json else 1))
     return 0
 
 
@@ -111,15 +110,3 @@ def register(subparsers: Any) -> None:
     p.add_argument("--poses", type=int, help="view poses per object (default from config)")
     p.add_argument("--json", action="store_true", help="print one JSON object only")
     p.set_defaults(func=_evaluate_policy)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the learning sub-commands alone (``python -m fourpin.learn.cli``)."""
-    parser = argparse.ArgumentParser(prog="fourpin")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

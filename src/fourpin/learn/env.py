@@ -121,13 +121,26 @@ class GraspEnv(gym.Env):
 
 
 class LatentObservation(gym.ObservationWrapper):
-    """Replace the image observation by the frozen VAE encoder's latent mean (float32)."""
+    """Replace the image observation by the frozen VAE encoder's latent mean (float32).
 
-    def __init__(self, env: gym.Env, encoder: Encoder) -> None:
+    Over a :class:`GraspEnv`, ``precompute=True`` encodes the whole pool once (batched) and
+    then looks the current sample's latent up: the same numbers, without a network pass
+    per step.
+    """
+
+    def __init__(self, env: gym.Env, encoder: Encoder, precompute: bool = False,
+                 batch: int = 512) -> None:
         super().__init__(env)
         self.encoder = encoder
         self.observation_space = spaces.Box(-np.inf, np.inf, (encoder.latent_dim,), np.float32)
+        self._table: np.ndarray | None = None
+        if precompute:
+            images = env.unwrapped.pool.images
+            self._table = np.concatenate([encoder(np.asarray(images[k:k + batch]))
+                                          for k in range(0, len(images), batch)])
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        """Encode one uint8 image to its latent."""
+        """The latent of one uint8 image (of the current pool sample when precomputed)."""
+        if self._table is not None:
+            return self._table[self.env.unwrapped.index].copy()
         return self.encoder(observation)

@@ -39,7 +39,7 @@ def make_env(cfg: dict[str, Any], rank: int = 0) -> Any:
     torch.set_num_threads(int(cfg["ppo"].get("threads", 1)))
     pool = Pool.from_dataset(cfg["dataset"]["path"], int(cfg["env"]["pool_objects"]))
     model, _ = vae.load(resolve(cfg["vae"]["path"]))
-    env = LatentObservation(GraspEnv(pool, cfg["env"]), vae.Encoder(model))
+    env = LatentObservation(GraspEnv(pool, cfg["env"]), vae.Encoder(model), precompute=True)
     env.reset(seed=int(cfg["ppo"]["seed"]) + rank)
     env.action_space.seed(int(cfg["ppo"]["seed"]) + rank)
     return Monitor(env)
@@ -151,7 +151,8 @@ def build_model(cfg: dict[str, Any], env: VecEnv, run_dir: Path) -> PPO:
                batch_size=int(p["batch_size"]), clip_range=float(p["clip_range"]),
                learning_rate=float(p["learning_rate"]), n_epochs=int(p["n_epochs"]),
                gamma=float(p["gamma"]), ent_coef=float(p["ent_coef"]),
-               policy_kwargs={"net_arch": {"pi": arch, "vf": arch}},
+               policy_kwargs={"net_arch": {"pi": arch, "vf": arch},
+                              "log_std_init": float(p.get("log_std_init", 0.0))},
                tensorboard_log=str(run_dir / "tb"), seed=int(p["seed"]), device="cpu",
                verbose=0)
 

@@ -8,7 +8,7 @@ contract; {W} has z up with the UR5e base at its origin on the table top):
 - ``follow_trajectory(names, times, positions)``, ``set_arm_targets(q6)``,
 - ``command_gripper(p1, p2, q, r, max_effort)``,
 - ``move_to_view(x, y)``, ``view_frame()``, ``execute_grasp(params, pose, frame)``,
-- ``disturb(force_range, duration, rng)``, ``object_pose_in_gripper()``.
+- ``disturb(force_range, rng, duration)``, ``object_pose_in_gripper()``.
 
 Grasps are executed by the motors only: the arm follows IK trajectories, the palms close
 with their force limit, the object moves only through contacts (no teleporting).
@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from fourpin import shapes
 from fourpin import polygon as P
+from fourpin import shapes
 from fourpin.gripper import GripperParams, default_spec
 from fourpin.sim import gripper as G
 from fourpin.sim import ur5e
@@ -40,7 +40,7 @@ from fourpin.sim.pybullet_world import FLIP_X, World, rot_z, translation
 from fourpin.vision.camera import CameraModel
 
 JOINT_NAMES = ur5e.JOINT_NAMES + G.JOINT_NAMES
-"""Joint-state order: the six UR5e joints, then the gripper's eight."""
+"""Joint-state order: the six UR5e joints, then the gripper's six."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,8 @@ class GraspOutcome:
     """Result of :meth:`GraspCell.execute_grasp` (SI units)."""
 
     success: bool                    # all pins touched, object lifted and held still
+    params: tuple[float, float, float, float]  # (p1, p2, q, r) executed (maybe the twin)
+    pose: tuple[float, float, float]  # planned object pose in the executed {G}
     contacts: tuple[bool, ...]       # pins touching the object after closing
     lifted: bool                     # the object rose with the gripper
     q: float                         # m, palm distance measured after closing
@@ -213,7 +215,8 @@ class GraspCell:
             traj = ur5e.Trajectory(np.linspace(0, duration, n)[1:], np.array(qs))
         else:
             goal = self.gripper_ik(t_wg, q0)
-            traj = ur5e.Trajectory.linear(q0, goal, speed or float(self.cfg["arm"]["max_joint_speed"]))
+            speed = speed or float(self.cfg["arm"]["max_joint_speed"])
+            traj = ur5e.Trajectory.linear(q0, goal, speed)
         self.arm.follow(traj, self.world.time)
         self.step(self.world.steps_for(traj.duration + settle))
         return float(np.linalg.norm(self.gripper_pose()[:3, 3] - t_wg[:3, 3]))
@@ -262,6 +265,8 @@ class GraspCell:
         ``pose`` (x, y, gamma) is the planned object pose in {G}; ``frame`` the world pose of
         the frame the planned polygon is expressed in: the spawned object's frame (default,
         ground truth) or ``view_frame()`` for a polygon recovered from the camera image.
+        The grasp or its twin with {G} turned by pi (palms swapped) is executed, whichever
+        needs less wrist rotation; the outcome reports which.
         """
         if self.object is None:
             raise ValueError("no object spawned: call spawn_object first")
@@ -296,8 +301,9 @@ class GraspCell:
                "object did not follow the lift" if not lifted else "object slipped in the hand")
         if err > 0.002:
             msg += f" (arm reached the pre-grasp within {err * 1000:.1f} mm only)"
-        return GraspOutcome(success, contacts, lifted, q_meas, tuple(float(v) for v in closed),
-                            dpose, drift, msg)
+        return GraspOutcome(success, tuple(float(v) for v in params.as_array()),
+                            tuple(float(v) for v in pose), contacts, lifted, q_meas,
+                            tuple(float(v) for v in closed), dpose, drift, msg)
 
     def _nearest_symmetric(self, params: GripperParams, pose: tuple[float, float, float],
                            frame: np.ndarray

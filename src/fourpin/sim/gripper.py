@@ -7,9 +7,9 @@ by the belt (a gear constraint keeps them equal) and force-limited like DC motor
 object can push them open. Each pin slides along x on its palm (pin_i_joint = the pin's x
 in {G}); the palm gear (p) and the belt carriage (r) set the four slides together:
 x = r/2 -+ p1/2 on palm 1, -r/2 -+ p2/2 on palm 2. These axes are not back-drivable
-through their reductions: once a slide has reached its target its joint limits are
-closed on it, which PyBullet enforces as a hard constraint (a motor alone lets a light pin
-creep under a 20 N squeeze). Units: metres, newtons.
+through their reductions: once a slide has reached its target the pin is fixed to its palm
+by a constraint until the next command (a motor alone lets a light pin creep under a 20 N
+squeeze). Units: metres, newtons.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint",
 PIN_LINKS = ("pin1_link", "pin2_link", "pin3_link", "pin4_link")
 
 
+LOCK_MAX_FORCE = 1000.0  # N, what a locked (non-back-drivable) slide can resist
 BELT_ERP = 0.5  # position correction of the belt (a velocity-only gear lets the palms drift)
 _LOCK_TOL = 1e-4  # m, a slide this close to its target gets its limits closed
 
@@ -73,7 +74,7 @@ class FourPinGripper:
                             relativePositionTarget=0.0, erp=BELT_ERP, physicsClientId=c)
         self.max_effort = self.spec.max_effort
         self._slide_target = self.joint_positions()[2:]
-        self._locked = np.zeros(4, bool)
+        self._locks: list[int | None] = [None] * 4
         self.target = self.params()
 
     def set_pin_friction(self, mu: float) -> None:
@@ -102,7 +103,7 @@ class FourPinGripper:
 
     def reset(self, params: GripperParams) -> None:
         """Put the joints at ``params`` at rest and hold them (initialisation only)."""
-        for j, v in zip(self.joints, joint_targets(params)):
+        for j, v in zip(self.joints, joint_targets(params), strict=True):
             pb.resetJointState(self.body, j, v, 0.0, physicsClientId=self.world.client)
         self.command(params)
         self.update()
@@ -122,32 +123,43 @@ class FourPinGripper:
         t = joint_targets(params)
         forces = [effort, effort] + [self.stiff_force] * 4
         speeds = [self.spec.max_speed] * 2 + [self.stiff_speed] * 4
-        for j, v, f, s in zip(self.joints, t, forces, speeds):
+        for j, v, f, s in zip(self.joints, t, forces, speeds, strict=True):
             pb.setJointMotorControl2(self.body, j, pb.POSITION_CONTROL, targetPosition=v,
                                      force=f, maxVelocity=s, positionGain=self.kp,
                                      velocityGain=1.0, physicsClientId=self.world.client)
-        cur = self.joint_positions()[2:]
         moved = np.abs(t[2:] - self._slide_target) > 1e-9
         self._slide_target = t[2:]
-        for k in np.nonzero(moved | ~self._locked)[0]:
-            # free the slide between where it is and where it goes (locked again on arrival)
-            self._set_limits(k, min(cur[k], t[2 + k]), max(cur[k], t[2 + k]))
-            self._locked[k] = False
+        for k in np.nonzero(moved)[0]:  # free the slide; locked again on arrival
+            self._unlock(k)
 
     def update(self) -> None:
-        """Close the limits of slides that reached their targets (call once per step)."""
-        if self._locked.all():
+        """Lock the slides that reached their targets (call once per step)."""
+        if all(c is not None for c in self._locks):
             return
         cur = self.joint_positions()[2:]
-        for k in np.nonzero(~self._locked)[0]:
-            if abs(cur[k] - self._slide_target[k]) < _LOCK_TOL:
-                self._set_limits(k, self._slide_target[k], self._slide_target[k])
-                self._locked[k] = True
+        for k in range(4):
+            if self._locks[k] is None and abs(cur[k] - self._slide_target[k]) < _LOCK_TOL:
+                self._lock(k)
 
-    def _set_limits(self, k: int, lo: float, hi: float) -> None:
-        """Joint limits of pin slide k (0..3), widened by 1 micrometre."""
-        pb.changeDynamics(self.body, self.joints[2 + k], jointLowerLimit=lo - 1e-6,
-                          jointUpperLimit=hi + 1e-6, physicsClientId=self.world.client)
+    def _lock(self, k: int) -> None:
+        """Fix pin k to its palm at the slide's target (a hard constraint, the gear)."""
+        c = self.world.client
+        palm = pb.getJointInfo(self.body, self.joints[2 + k], physicsClientId=c)[16]
+        # constraint frames are given relative to the links' inertial (CoM) frames
+        palm_com = np.array(pb.getDynamicsInfo(self.body, palm, physicsClientId=c)[3])
+        pin_com = np.array(pb.getDynamicsInfo(self.body, self.pins[k], physicsClientId=c)[3])
+        at = np.array([float(self._slide_target[k]), 0.0, 0.0]) - palm_com
+        cid = pb.createConstraint(self.body, palm, self.body, self.pins[k], pb.JOINT_FIXED,
+                                  [0, 0, 0], at.tolist(), (-pin_com).tolist(),
+                                  physicsClientId=c)
+        pb.changeConstraint(cid, maxForce=LOCK_MAX_FORCE, physicsClientId=c)
+        self._locks[k] = cid
+
+    def _unlock(self, k: int) -> None:
+        """Release pin k's lock so its slide motor can move it."""
+        if self._locks[k] is not None:
+            pb.removeConstraint(self._locks[k], physicsClientId=self.world.client)
+            self._locks[k] = None
 
     def frame_pose(self) -> np.ndarray:
         """World pose T_WG (4, 4) of the gripper frame {G}."""

@@ -13,7 +13,8 @@ Collision geometry is the union of the convex prisms of ``fourpin.mesh.convex_pi
 so notches stay open. The visual is the top face only (a 1 mm slab): the in-hand camera
 then sees the cross-section itself, as the paper's top-view images and
 ``fourpin.vision.contour`` assume, instead of a silhouette widened by the perspective view
-of the side walls inside notches. Mass = density * area * height (``config/objects.yaml``). SI units.
+of the side walls inside notches. Mass = density * area * height
+(``config/objects.yaml``). SI units.
 """
 
 from __future__ import annotations

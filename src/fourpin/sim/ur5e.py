@@ -252,7 +252,7 @@ class UR5e:
     def reset(self, q: np.ndarray) -> None:
         """Put the arm at ``q`` (rad) at rest and hold it there (initialisation only)."""
         q = np.asarray(q, float)
-        for j, qi in zip(self.joints, q):
+        for j, qi in zip(self.joints, q, strict=True):
             pb.resetJointState(self.body, j, qi, 0.0, physicsClientId=self.client)
         self._trajectory = None
         self.set_targets(q)
@@ -265,7 +265,7 @@ class UR5e:
         if np.any(np.abs(q) > LIMITS + 1e-9):
             raise ValueError(f"arm targets outside the UR5e joint limits: {q}")
         self.targets = q
-        for j, qi, f in zip(self.joints, q, EFFORT):
+        for j, qi, f in zip(self.joints, q, EFFORT, strict=True):
             pb.setJointMotorControl2(self.body, j, pb.POSITION_CONTROL, targetPosition=qi,
                                      force=f, maxVelocity=MAX_VELOCITY, positionGain=self.kp,
                                      velocityGain=self.kd, physicsClientId=self.client)

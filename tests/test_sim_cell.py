@@ -1,0 +1,108 @@
+"""The grasping cell: joint state, trajectories, gripper commands, a full physical grasp."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fourpin import shapes
+from fourpin.gripper import GripperParams
+from fourpin.planner import plan
+from fourpin.sim import ur5e
+from fourpin.sim.cell import JOINT_NAMES, GraspCell
+from fourpin.sim.objects import frame_pose
+from fourpin.sim.pybullet_world import FLIP_X, translation
+
+
+@pytest.fixture(scope="module")
+def cell():
+    c = GraspCell()
+    yield c
+    c.close()
+
+
+def test_joint_state_order_is_the_contracts(cell):
+    js = cell.joint_state()
+    assert js.names[:6] == ur5e.JOINT_NAMES == (
+        "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+        "wrist_2_joint", "wrist_3_joint")
+    assert js.names == JOINT_NAMES
+    assert js.positions.shape == js.velocities.shape == js.efforts.shape == (len(JOINT_NAMES),)
+
+
+def test_follow_trajectory_reaches_its_last_point(cell):
+    cell.reset()
+    q0 = cell.arm.joint_positions()
+    goal = q0 + np.array([0.2, -0.1, 0.15, 0.1, -0.2, 0.3])
+    names = list(reversed(ur5e.JOINT_NAMES))  # any order, as in a JointTrajectory
+    cell.follow_trajectory(names, np.array([0.5, 1.0]),
+                           np.array([((q0 + goal) / 2)[::-1], goal[::-1]]))
+    cell.step(cell.world.steps_for(1.5))
+    np.testing.assert_allclose(cell.arm.joint_positions(), goal, atol=2e-3)
+
+
+def test_follow_trajectory_rejects_bad_input(cell):
+    cell.reset()
+    q0 = cell.arm.joint_positions()
+    with pytest.raises(ValueError, match="six UR5e joints"):
+        cell.follow_trajectory(["elbow_joint"], np.array([1.0]), np.array([[0.0]]))
+    with pytest.raises(ValueError, match="speed"):  # 1 rad in 0.1 s
+        cell.follow_trajectory(ur5e.JOINT_NAMES, np.array([0.1]), (q0 + 1.0)[None])
+
+
+def test_gripper_command_is_reached_and_validated(cell):
+    cell.reset()
+    cell.command_gripper(0.03, 0.05, 0.06, -0.01)
+    cell.step(cell.world.steps_for(1.5))
+    np.testing.assert_allclose(cell.gripper.params().as_array(), [0.03, 0.05, 0.06, -0.01],
+                               atol=2e-4)
+    with pytest.raises(ValueError, match="q"):
+        cell.command_gripper(0.03, 0.05, 0.5, 0.0)
+
+
+def test_move_to_view_places_the_camera_within_1mm(cell):
+    cell.reset()
+    err = cell.move_to_view(0.5, 0.05)
+    assert err < 1e-3
+    t = cell.gripper_pose()
+    np.testing.assert_allclose(t[:3, :3], FLIP_X[:3, :3], atol=1e-3)  # looking down
+
+
+def test_camera_sees_the_object_under_it(cell):
+    cell.reset()
+    cell.spawn_object("cross", (0.5, 0.05, 0.3))
+    cell.move_to_view(0.5, 0.05)
+    img = cell.camera_image()
+    assert img.shape == (256, 256, 3)
+    dark = img[..., 0] < 128
+    ys, xs = np.nonzero(dark)
+    assert 0.05 < dark.mean() < 0.5
+    assert abs(xs.mean() - 127.5) < 3 and abs(ys.mean() - 127.5) < 3
+    assert cell.camera_image(size=64).shape == (64, 64, 3)
+
+
+def test_planned_grasp_is_executed_by_the_motors(cell):
+    cell.reset()
+    poly = shapes.get("cube")
+    g = plan(poly)
+    cell.spawn_object(poly, (0.47, -0.04, 0.9))
+    start = frame_pose(cell.world, cell.object)
+    out = cell.execute_grasp(g.params, g.pose, max_effort=15.0)
+    assert out.success, out.message
+    # each centre motor pushes at its force limit against the object
+    np.testing.assert_allclose(cell.gripper.joint_efforts()[:2], [-15.0, -15.0], atol=0.5)
+    assert all(out.contacts) and out.lifted
+    assert out.pose_error[0] < 2e-3
+    # the object was lifted by the gripper from where it stood, not put there
+    end = frame_pose(cell.world, cell.object)
+    assert end[2, 3] - start[2, 3] == pytest.approx(cell.cfg["grasp"]["lift_height"], abs=5e-3)
+    assert np.hypot(*(end[:2, 3] - start[:2, 3])) < 5e-3
+    assert cell.disturb((5.0, 5.0), np.random.default_rng(0), duration=1.0)
+
+
+def test_grasp_of_nothing_fails_cleanly(cell):
+    cell.reset()
+    cell.spawn_object("cube", (0.42, 0.1, 0.0))
+    frame = translation(0.52, -0.1, 0.04) @ FLIP_X  # 0.14 m beside the object
+    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame)
+    assert not out.success and not any(out.contacts) and not out.lifted

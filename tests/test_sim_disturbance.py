@@ -1,0 +1,65 @@
+"""The Table 1 rig: planned form closure holds under 5 N without friction, non-closure slips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fourpin import shapes
+from fourpin.gripper import GripperParams
+from fourpin.planner import plan
+from fourpin.sim.disturbance import DisturbanceRig
+
+
+@pytest.fixture(scope="module")
+def rig():
+    r = DisturbanceRig("near_zero")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="module")
+def cube_plan():
+    g = plan(shapes.get("cube"))
+    assert g is not None and g.form_closure
+    return g
+
+
+def test_planned_closure_holds_5n_by_form_alone(rig, cube_plan):
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        r = rig.trial(shapes.get("cube"), cube_plan.params, cube_plan.pose, (5.0, 5.0), rng)
+        assert all(r.contacts), "the closed palms should touch with all four pins"
+        assert r.held, f"moved {r.displacement * 1e3:.2f} mm / {np.degrees(r.rotation):.2f} deg"
+        assert np.hypot(*r.force) == pytest.approx(5.0)
+
+
+def test_planned_closure_of_a_concave_shape_holds_5n_by_form_alone(rig):
+    g = plan(shapes.get("H"))
+    r = rig.trial(shapes.get("H"), g.params, g.pose, (5.0, 5.0), np.random.default_rng(3))
+    assert all(r.contacts) and r.held
+
+
+def test_two_pins_on_each_of_two_parallel_edges_slip_under_5n(rig):
+    # an axis-aligned cube between the palms: pins on the top and bottom edges only, free
+    # to slide along x without friction
+    bad = GripperParams(0.02, 0.02, 0.046, 0.0)
+    rng = np.random.default_rng(1)
+    slipped = [not rig.trial(shapes.get("cube"), bad, (0.0, 0.0, 0.0), (5.0, 5.0), rng).held
+               for _ in range(2)]
+    assert all(slipped)
+
+
+def test_settled_state_is_the_planned_one(rig, cube_plan):
+    obj = rig.place(shapes.get("cube"), cube_plan.params, cube_plan.pose,
+                    np.random.default_rng(2))
+    x, y, g = rig.relative_pose(obj)
+    px, py, pg = cube_plan.pose
+    assert np.hypot(x - px, y - py) < 1e-3
+    assert abs((g - pg + np.pi / 4) % (np.pi / 2) - np.pi / 4) < 0.02  # cube: 90 deg symmetric
+    assert rig.q() == pytest.approx(cube_plan.params.q, abs=5e-4)
+
+
+def test_friction_mode_is_checked():
+    with pytest.raises(ValueError, match="friction"):
+        DisturbanceRig("sticky")
