@@ -176,3 +176,14 @@ def test_random_objects_close_exactly():
             pins = P.inverse_transform_points(pins_from_params([p1, p2, qq, r]), xx, yy, gg)
             gap = P.signed_distance(poly, pins) - RHO
             assert gap.min() > -1e-9 and min(gap[:2]) < 1e-9 and min(gap[2:]) < 1e-9
+
+
+def test_swapping_palms_is_a_half_turn(sils):
+    """(p2, p1, r) is (p1, p2, r) turned by pi: q'(x, gamma) = q(-x, gamma + pi) (the
+    planner sweeps p1 <= p2 only)."""
+    sil = sils["star"]
+    rng = np.random.default_rng(12)
+    x, g = rng.uniform(-0.02, 0.02, 50), rng.uniform(0, 2 * np.pi, 50)
+    q1, _ = sil.close(0.02, 0.05, 0.013, x, g)
+    q2, _ = sil.close(0.05, 0.02, 0.013, -x, g + np.pi)
+    np.testing.assert_allclose(q1, q2, atol=1e-12)

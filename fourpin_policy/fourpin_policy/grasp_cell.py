@@ -7,8 +7,9 @@ object through the graph (/sim/spawn_object, then /fourpin/execute_grasp) and pr
 results table: object, held, held under the disturbance (5 N by default), planning time.
 Ctrl-C, or any node dying, shuts the cell down cleanly and says which node it was.
 
-Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...] [--trials N]
-[--method policy|planner] [--disturbance 5.0] [--json]``.
+Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...|random:N] [--trials N]
+[--method policy|planner] [--disturbance 5.0] [--json]``. Object poses are drawn
+uniformly in the spawn area of config/sim.yaml (``--seed``).
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import rclpy
 from fourpin_gqs.processes import NodeDied, Processes
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from fourpin import shapes
+from fourpin import config, shapes
 from fourpin_msgs.srv import Disturb, EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
 # (package, executable) of the cell's nodes, in start order.
@@ -72,31 +74,67 @@ class CellClient(Node):
             rclpy.spin_once(self, timeout_sec=0.1)
         return future.result()
 
-    def trial(self, shape: str, seed: int, method: str, disturbance: float,
-              timeout: float) -> dict[str, Any]:
-        """Spawn ``shape`` at a seeded random pose and run one grasp; return a table row."""
-        spawn = self.call('/sim/spawn_object',
-                          SpawnObject.Request(shape=shape, seed=seed, random_pose=True), timeout)
+    def trial(self, shape: str, seed: int, pose: tuple[float, float, float], method: str,
+              disturbance: float, timeout: float) -> dict[str, Any]:
+        """
+        Spawn an object at world pose (x, y, yaw) and run one grasp; return a table row.
+
+        ``shape`` names a paper shape; '' spawns the seeded random object ``seed``.
+        """
+        x, y, yaw = pose
+        spawn = self.call('/sim/spawn_object', SpawnObject.Request(
+            shape=shape, seed=seed, random_pose=False, x=x, y=y, yaw=yaw), timeout)
         if not spawn.success:
-            return {'object': shape, 'seed': seed, 'ok': False, 'held': False,
+            return {'object': shape or f'random_{seed}', 'ok': False, 'held': False,
                     'held_disturbed': False, 'planning_time_s': float('nan'),
                     'message': f'spawn failed: {spawn.message}'}
         res = self.call('/fourpin/execute_grasp',
                         ExecuteGrasp.Request(method=method, disturb=disturbance > 0,
                                              disturbance_n=disturbance), timeout)
         r = res.result
-        return {'object': spawn.object_name, 'seed': seed, 'ok': bool(res.success),
+        return {'object': spawn.object_name, 'ok': bool(res.success),
                 'held': bool(r.held), 'held_disturbed': bool(r.held_under_disturbance),
                 'planning_time_s': float(r.planning_time_s), 'message': res.message}
+
+
+def object_list(spec: str) -> list[tuple[str, int]]:
+    """
+    Expand ``--objects`` into (shape, seed) pairs.
+
+    Shape names stand for themselves (seed unused); ``random:N`` gives the first N
+    held-out random objects (shape '', their generator seeds). ValueError if unknown.
+    """
+    out: list[tuple[str, int]] = []
+    start = int(config.load('objects')['random']['test_seed_start'])
+    for item in spec.split(','):
+        if item.startswith('random:'):
+            n = item.split(':', 1)[1]
+            if not n.isdigit() or int(n) < 1:
+                raise ValueError(f"'{item}': random:N needs a positive integer N")
+            out += [('', start + k) for k in range(int(n))]
+        elif item in shapes.NAMES:
+            out.append((item, 0))
+        else:
+            raise ValueError(f"unknown object '{item}'; choose from {', '.join(shapes.NAMES)} "
+                             'or random:N')
+    return out
+
+
+def random_poses(n: int, seed: int) -> list[tuple[float, float, float]]:
+    """``n`` planar world poses (m, m, rad) uniform in the spawn area of config/sim.yaml."""
+    area = config.load('sim')['objects']['spawn_area']
+    rng = np.random.default_rng(seed)
+    lo = np.array([area['x'][0], area['y'][0], area['gamma'][0]], dtype=float)
+    hi = np.array([area['x'][1], area['y'][1], area['gamma'][1]], dtype=float)
+    return [tuple(float(v) for v in p) for p in rng.uniform(lo, hi, (n, 3))]
 
 
 def format_table(rows: list[dict[str, Any]], disturbance: float) -> str:
     """Render trial rows as a plain-text table with a success-rate footer."""
     col = f'held {disturbance:g} N'
-    lines = [f"{'object':<10} {'seed':>4} {'held':>5} {col:>9} {'plan ms':>8}  message",
-             '-' * 64]
+    lines = [f"{'object':<15} {'held':>5} {col:>9} {'plan ms':>8}  message", '-' * 64]
     for r in rows:
-        lines.append(f"{r['object']:<10} {r['seed']:>4} {_yes(r['held']):>5} "
+        lines.append(f"{r['object']:<15} {_yes(r['held']):>5} "
                      f"{_yes(r['held_disturbed']):>9} {1e3 * r['planning_time_s']:>8.1f}  "
                      f"{r['message'][:60]}")
     n = max(len(rows), 1)
@@ -115,13 +153,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """Parse the cell's command line (ROS arguments removed)."""
     p = argparse.ArgumentParser(prog='grasp_cell', description=__doc__.split('\n\n')[0])
     p.add_argument('--objects', default=','.join(shapes.NAMES),
-                   help='comma-separated shape names (default: the paper\'s 8 shapes)')
+                   help='comma-separated shape names and/or random:N (the first N held-out '
+                        'random objects); default: the paper\'s 8 shapes')
     p.add_argument('--trials', type=int, default=1, help='grasps per object (default 1)')
     p.add_argument('--method', choices=('policy', 'planner'), default='policy',
                    help='grasp choice: the VAE+PPO policy or the synthetic planner')
     p.add_argument('--disturbance', type=float, default=5.0,
                    help='disturbance force in N after lifting (0: none; default 5)')
-    p.add_argument('--seed', type=int, default=0, help='seed of the first object pose')
+    p.add_argument('--seed', type=int, default=0, help='seed of the object poses')
     p.add_argument('--real-time-factor', type=float, default=10.0,
                    help='sim_node real_time_factor (default 10: as fast as the CPU allows)')
     p.add_argument('--camera-rate', type=float, default=10.0,
@@ -141,9 +180,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error('--real-time-factor must be in [1, 100]')
     if not 0.5 <= args.camera_rate <= 120.0:
         p.error('--camera-rate must be in [0.5, 120] Hz')
-    for name in args.objects.split(','):
-        if name not in shapes.NAMES:
-            p.error(f"unknown object '{name}'; choose from {', '.join(shapes.NAMES)}")
+    try:
+        args.object_list = object_list(args.objects)
+    except ValueError as e:
+        p.error(str(e))
     return args
 
 
@@ -167,15 +207,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f'[grasp_cell] starting nodes (logs in {log_dir}) ...', file=sys.stderr)
         client.wait_ready(args.ready_timeout)
         print('[grasp_cell] ready', file=sys.stderr)
-        seed = args.seed
-        for name in args.objects.split(','):
+        poses = iter(random_poses(len(args.object_list) * args.trials, args.seed))
+        for shape, seed in args.object_list:
             for _ in range(args.trials):
-                rows.append(client.trial(name, seed, args.method, args.disturbance,
-                                         args.trial_timeout))
+                rows.append(client.trial(shape, seed, next(poses), args.method,
+                                         args.disturbance, args.trial_timeout))
                 r = rows[-1]
                 print(f"[grasp_cell] {r['object']}: held={r['held']} "
                       f"held_disturbed={r['held_disturbed']}", file=sys.stderr)
-                seed += 1
         rc = 0 if all(r['ok'] for r in rows) else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         print('[grasp_cell] interrupted: shutting down', file=sys.stderr)

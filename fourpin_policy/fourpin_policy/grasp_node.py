@@ -54,6 +54,7 @@ from fourpin import polygon as fp_polygon
 from fourpin.gripper import GripperParams, default_spec, pins_from_params
 from fourpin.sim import gripper as sim_gripper
 from fourpin.sim import ur5e
+from fourpin.sim.pybullet_world import FLIP_X, rot_z, translation
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
@@ -64,21 +65,11 @@ ARRIVAL_GRACE = 1.0  # s of simulated time a blocked arm gets before the trial g
 LINEAR_SPEED = 0.1  # m/s, straight approach and lift (as config/sim.yaml's cell)
 STALLED = 0.01  # rad/s: an arm slower than this has stopped
 ARRIVAL_TOL = 0.01  # rad, a larger joint error after a move is reported in the message
-FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])  # z down: the approach axis of a top grasp
-
-
-def planar(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
-    """Homogeneous transform (4, 4): translation (x, y, z) m, then rotation yaw rad about z."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    t = np.eye(4)
-    t[:2, :2] = [[c, -s], [s, c]]
-    t[:3, 3] = (x, y, z)
-    return t
 
 
 def top_down(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     """World pose of a gripper frame at (x, y, z) m looking down (z_G = -z_W), turned by yaw."""
-    return planar(x, y, yaw, z) @ FLIP_X
+    return translation(x, y, z) @ rot_z(yaw) @ FLIP_X
 
 
 def grasp_in_view_from_pose(pose: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -143,14 +134,13 @@ class GraspNode(Node):
 
         self._spec = default_spec()
         self._camera = CameraModel.from_config()
-        self._housing = planar(0.0, 0.0, 0.0, float(sim['gripper']['housing_height']))
+        self._housing = translation(0.0, 0.0, float(sim['gripper']['housing_height']))
         bx, by, bz = (float(v) for v in sim['arm']['base_xyz'])
-        self._base = planar(bx, by, float(sim['arm'].get('base_yaw', 0.0)), bz)  # T_W0
+        self._base = translation(bx, by, bz) @ rot_z(float(sim['arm'].get('base_yaw', 0.0)))
         self._policy: Any = None
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._image: Image | None = None
-        self._busy = threading.Lock()
         self._trial = 0
         self._object_name = ''
 
@@ -363,7 +353,7 @@ class GraspNode(Node):
         return tuple((search @ np.array([c[0], c[1], z - top, 1.0]))[:2])
 
     def _choose(self, method: str, rgb: np.ndarray) -> tuple[GripperParams, tuple, float]:
-        """(pre-grasp params with q open, {G} in {V}, planning time s) by ``method``."""
+        """Choose the pre-grasp: (params with q open, {G} in {V}, planning time s)."""
         if method == 'policy':
             g = self._load_policy().plan(rgb)
             return g.params, g.grasp_in_view, g.planning_time_s
@@ -398,7 +388,7 @@ class GraspNode(Node):
         params, (gx, gy, gt) = half_turn_equivalent(params, g_in_v)
         result.planning_time_s = plan_s
         grasp_z = float(g['pin_tip_clearance']) + self._spec.pin_length
-        above = view @ planar(gx, gy, gt)
+        above = view @ translation(gx, gy, 0.0) @ rot_z(gt)
         at = above.copy()
         at[2, 3] = grasp_z
         self._gripper(params, 0.5)
@@ -425,7 +415,7 @@ class GraspNode(Node):
             result.disturbance_n = float(push.force)
         self._gripper(GripperParams(params.p1, params.p2, self._spec.ranges['q'][1], params.r),
                       0.5)
-        self._move([lifted @ planar(0.0, 0.0, 0.0, -0.05)])
+        self._move([lifted @ translation(0.0, 0.0, -0.05)])  # z_G points down
         notes.append(f'hold check: {hold.message}')
         return (f'{method}: held={result.held} held_under_disturbance='
                 f"{result.held_under_disturbance} ({'; '.join(notes)})")
@@ -450,14 +440,9 @@ class GraspNode(Node):
             if req.disturb and not (math.isfinite(req.disturbance_n)
                                     and 0.0 <= req.disturbance_n <= 100.0):
                 raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
-            if not self._busy.acquire(blocking=False):
-                raise ValueError('a grasp trial is already running')
-            try:
-                self._trial += 1
-                res.message = self._run_trial(method, req.disturb, req.disturbance_n, result)
-                res.success = True
-            finally:
-                self._busy.release()
+            self._trial += 1  # trials run one at a time (mutually exclusive callback group)
+            res.message = self._run_trial(method, req.disturb, req.disturbance_n, result)
+            res.success = True
         except (ValueError, TimeoutError) as e:
             res.success, res.message = False, str(e)
             self.get_logger().warn(f'/fourpin/execute_grasp: {e}')

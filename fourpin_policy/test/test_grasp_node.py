@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 import rclpy
 from fourpin_gqs.processes import Processes, executable
-from fourpin_policy.grasp_cell import format_table
-from fourpin_policy.grasp_node import planar, top_down
+from fourpin_policy.grasp_cell import format_table, object_list
+from fourpin_policy.grasp_node import top_down
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fourpin import config
 from fourpin.sim import ur5e
+from fourpin.sim.pybullet_world import rot_z, translation
 from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
@@ -98,8 +99,8 @@ def _view_joints(x, y, seed):
     """UR5e joints putting the camera view_distance above an object top face at (x, y)."""
     sim = config.load('sim')
     bx, by, bz = sim['arm']['base_xyz']
-    base = planar(bx, by, float(sim['arm'].get('base_yaw', 0.0)), bz)
-    housing = planar(0.0, 0.0, 0.0, float(sim['gripper']['housing_height']))
+    base = translation(bx, by, bz) @ rot_z(float(sim['arm'].get('base_yaw', 0.0)))
+    housing = translation(0.0, 0.0, float(sim['gripper']['housing_height']))
     z = float(config.load('objects')['height']) + float(config.load('camera')['view_distance'])
     t06 = np.linalg.inv(base) @ top_down(x, y, z) @ np.linalg.inv(housing)
     return ur5e.inverse_kinematics(t06, seed)
@@ -119,7 +120,12 @@ def test_camera_contour_gives_a_form_closure_grasp(graph):
     graph.trajectory.publish(msg)
     assert graph.spin_until(lambda: np.abs(graph.arm() - goal).max() < 0.002, 60.0)
     graph.spin_until(lambda: False, 1.0)  # a frame rendered at the view pose
-    planned = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(use_camera=True))
+    end = time.monotonic() + 30.0
+    while True:  # gqs_node may still be waiting for its first image
+        planned = graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(use_camera=True))
+        if 'no camera image' not in planned.message or time.monotonic() > end:
+            break
+        graph.spin_until(lambda: False, 0.5)
     assert planned.success, planned.message
     assert planned.grasp.form_closure
     g = planned.grasp
@@ -167,11 +173,22 @@ def test_cell_refuses_unknown_objects():
     assert out.returncode == 2 and 'blob' in out.stderr
 
 
+def test_object_list_expands_names_and_random_objects():
+    """--objects takes shape names and random:N (held-out seeds); unknown names fail."""
+    objs = object_list('H,random:2,star')
+    assert [o[0] for o in objs] == ['H', '', '', 'star']
+    assert objs[2][1] == objs[1][1] + 1
+    with pytest.raises(ValueError, match='blob'):
+        object_list('H,blob')
+    with pytest.raises(ValueError, match='positive'):
+        object_list('random:0')
+
+
 def test_results_table_lists_every_trial():
     """The cell's table has a row per trial and the success rates as a footer."""
-    rows = [{'object': 'H', 'seed': 0, 'ok': True, 'held': True, 'held_disturbed': False,
+    rows = [{'object': 'H', 'ok': True, 'held': True, 'held_disturbed': False,
              'planning_time_s': 0.012, 'message': 'ok'},
-            {'object': 'star', 'seed': 1, 'ok': True, 'held': False, 'held_disturbed': False,
+            {'object': 'star', 'ok': True, 'held': False, 'held_disturbed': False,
              'planning_time_s': 0.02, 'message': 'slipped'}]
     table = format_table(rows, 5.0)
     assert 'held 5 N' in table and 'star' in table and '12.0' in table

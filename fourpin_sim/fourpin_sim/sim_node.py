@@ -113,7 +113,6 @@ class SimNode(Node):
         self.cell = GraspCell()
         self._behind_warned = False
         self._frame: tuple[np.ndarray, Image] | None = None
-        self._object_name = ''
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._image_pub = self.create_publisher(Image, '/camera/image_raw',
                                                 qos_profile_sensor_data)
@@ -234,7 +233,6 @@ class SimNode(Node):
             pose = self.cell.object_world_pose()
             res.object_name, res.polygon = name, polygon_to_msg(poly)
             res.x, res.y, res.yaw = (float(v) for v in pose)
-            self._object_name = name
             self._object_pub.publish(String(data=name))
             return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
         return self._serve('/sim/spawn_object', work, res)

@@ -3,7 +3,8 @@
 Search of the gripper space (p1, p2, r) and of each setting's constraint-region valleys:
 
 1. **Coarse sweep** over a grid of (p1, p2, r) (``config/planner.yaml``; a finer grid
-   when the first finds nothing), each region on
+   when the first finds nothing; p1 <= p2 only, as swapping the palms is a half turn),
+   each region on
    a coarse (gamma, x) grid built from the object's silhouette tables. Candidates are
    cells that are the minimum of their (2k+1)^2 window, where both pins of each palm
    touch to within the grid's resolution (a four-contact corner), scored by a lower
@@ -140,8 +141,11 @@ class _Search:
     def coarse(self) -> list[_Candidate]:
         """All coarse candidates over the (p1, p2, r) grid, deepest first."""
         out = []
-        for p1 in self.p1s:
-            for p2 in self.p2s:
+        # (p2, p1, r) is (p1, p2, r) turned by pi: q(x, gamma) = q'(-x, gamma + pi), the
+        # same valleys; with equal p ranges only p1 <= p2 is swept.
+        same = np.array_equal(self.p1s, self.p2s)
+        for a, p1 in enumerate(self.p1s):
+            for p2 in self.p2s[a:] if same else self.p2s:
                 for r in self.rs:
                     depth, x, g = self.minima(p1, p2, r)
                     out.extend(_Candidate(float(d), float(p1), float(p2), float(r),

@@ -96,7 +96,6 @@ class DisturbanceRig:
         self.body: int | None = None
         self._pins_key: bytes | None = None
         self._obj: SimObject | None = None
-        self._poly_key: bytes | None = None
 
     # ------------------------------------------------------------------ building
     def _gripper_for(self, params: GripperParams) -> int:
@@ -137,14 +136,11 @@ class DisturbanceRig:
         return body
 
     def object_for(self, poly: np.ndarray) -> SimObject:
-        """The rig's object body for this cross-section (re-spawned when it changes)."""
-        poly = P.as_polygon(poly)
-        key = poly.tobytes()
-        if self._obj is None or key != self._poly_key:
-            if self._obj is not None:
-                self.objects.remove(self._obj)
-            self._obj = self.objects.spawn(poly, (0.3, 0.3, 0.0), friction=self.object_mu)
-            self._poly_key = key
+        """A fresh object body for this cross-section (no contact state from a last trial)."""
+        if self._obj is not None:
+            self.objects.remove(self._obj)
+        self._obj = self.objects.spawn(P.as_polygon(poly), (0.3, 0.3, 0.0),
+                                       friction=self.object_mu)
         return self._obj
 
     # ------------------------------------------------------------------ measuring
