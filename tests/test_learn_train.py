@@ -20,9 +20,9 @@ from fourpin.learn.policy import GraspPolicy, write_sidecar
 def cfg(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     d = tmp_path_factory.mktemp("learn")
     c = copy.deepcopy(config.load("learn"))
-    c["dataset"].update(path=str(d / "ds.npy"), n_images=96, n_objects=6, image_size=32)
-    c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=3, batch_size=32)
-    c["env"]["pool_objects"] = 6
+    c["dataset"].update(path=str(d / "ds.npy"), n_images=48, n_objects=4, image_size=32)
+    c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=2, batch_size=16)
+    c["env"]["pool_objects"] = 4
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), checkpoint_every=512,
                     n_envs=2, vec_env="dummy")
     dataset.generate(c, progress=False)
@@ -45,15 +45,18 @@ def _mean_rewards(c: dict[str, Any], policy: GraspPolicy) -> tuple[float, float]
 
 def test_short_training_beats_random_and_resumes(cfg: dict[str, Any]) -> None:
     run = Path(cfg["ppo"]["run_dir"])
-    model = train.train(cfg, total_episodes=1536, progress=False)
-    assert model.num_timesteps == 1536
-    assert json.loads((run / "checkpoint.json").read_text())["episodes"] == 1536
-    # Rerunning the command continues from the checkpoint's episode count.
-    model = train.train(cfg, total_episodes=4096, progress=False)
-    assert model.num_timesteps == 4096
+    model = train.train(cfg, total_episodes=1024, progress=False)
+    assert model.num_timesteps == 1024
+    assert json.loads((run / "checkpoint.json").read_text())["episodes"] == 1024
+    # A row logged after the checkpoint (as by a run killed mid-interval) is dropped on
+    # resume; rerunning the command continues from the checkpoint's episode count.
+    with (run / "progress.csv").open("a") as f:
+        f.write("1536,0.0,0.0,0.0,0.0\n")
+    model = train.train(cfg, total_episodes=2048, progress=False)
+    assert model.num_timesteps == 2048
     with (run / "progress.csv").open() as f:
         episodes = [int(r["episodes"]) for r in csv.DictReader(f)]
-    assert episodes == list(range(512, 4097, 512))
+    assert episodes == list(range(512, 2049, 512))
     write_sidecar(cfg["ppo"]["out"], cfg)
     ours, rand = _mean_rewards(cfg, GraspPolicy.load(cfg["ppo"]["out"], cfg))
     assert ours > rand

@@ -158,6 +158,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--trials', type=int, default=1, help='grasps per object (default 1)')
     p.add_argument('--method', choices=('policy', 'planner'), default='policy',
                    help='grasp choice: the VAE+PPO policy or the synthetic planner')
+    p.add_argument('--policy', type=Path, default=None,
+                   help='PPO policy file for grasp_node (default: config/learn.yaml ppo.out)')
     p.add_argument('--disturbance', type=float, default=5.0,
                    help='disturbance force in N after lifting (0: none; default 5)')
     p.add_argument('--seed', type=int, default=0, help='seed of the object poses')
@@ -201,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         node_args = {'sim_node': ['-p', f'real_time_factor:={args.real_time_factor}',
                                   '-p', f'camera_rate:={args.camera_rate}'],
                      'grasp_node': ['-p', f'method:={args.method}']}
+        if args.policy is not None:
+            node_args['grasp_node'] += ['-p', f'policy_path:={args.policy.resolve()}']
         for pkg, exe in NODES:
             procs.start(pkg, exe, node_args.get(exe))
         client = CellClient(procs)

@@ -63,6 +63,7 @@ from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
 METHODS = ('policy', 'planner')
 ARRIVAL_GRACE = 1.0  # s of simulated time a blocked arm gets before the trial goes on
 LINEAR_SPEED = 0.1  # m/s, straight approach and lift (as config/sim.yaml's cell)
+TRANSFER_SPEED = 0.3  # m/s, straight moves to the search and view poses (clear of the table)
 STALLED = 0.01  # rad/s: an arm slower than this has stopped
 ARRIVAL_TOL = 0.01  # rad, a larger joint error after a move is reported in the message
 
@@ -285,6 +286,10 @@ class GraspNode(Node):
         return (self._stamp(self._joints), np.array([pos[n] for n in ur5e.JOINT_NAMES]),
                 np.array([pos[n] for n in sim_gripper.JOINT_NAMES]))
 
+    def _gripper_pose(self) -> np.ndarray:
+        """World pose T_WG of the gripper frame from the measured joints (forward kinematics)."""
+        return self._base @ ur5e.forward_kinematics(self._state()[1]) @ self._housing
+
     def _line(self, start: np.ndarray, goal: np.ndarray) -> list[np.ndarray]:
         """Waypoints (every 1 cm) of a straight Cartesian line from start to goal."""
         out = []
@@ -343,7 +348,7 @@ class GraspNode(Node):
         top = float(config.load('objects')['height'])
         z = self.get_parameter('search_height').value
         search = top_down(float(np.mean(area['x'])), float(np.mean(area['y'])), z)
-        self._move([search])
+        self._move(self._line(self._gripper_pose(), search), TRANSFER_SPEED)
         rgb = self._fresh_image()
         try:
             poly = polygon_from_image(rgb, self._camera, depth=z - top)
@@ -382,7 +387,7 @@ class GraspNode(Node):
         view_h = self._camera.view_distance
         cx, cy = self._locate()
         view = top_down(cx, cy, top + view_h)
-        self._move([view])
+        self._move(self._line(self._gripper_pose(), view), TRANSFER_SPEED)
         rgb = self._fresh_image()
         params, g_in_v, plan_s = self._choose(method, rgb)
         params, (gx, gy, gt) = half_turn_equivalent(params, g_in_v)

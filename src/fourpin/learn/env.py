@@ -112,8 +112,12 @@ class GraspEnv(gym.Env):
         oid = int(self.pool.object_ids[i])
         phys = self.action_map.to_physical(action, self.pool.supports[i])
         phys[3:] = compose(self.pool.frames[i], phys[3:])  # grasp pose {C} -> {V}
-        out = execute(self.pool.scorer(oid), self.pool.polygons[oid], phys,
-                      self.pool.view_poses[i], self.collision_penalty, self.gripper)
+        scorer = self.pool.scorer(oid)
+        out = execute(scorer, self.pool.polygons[oid], phys, self.pool.view_poses[i],
+                      self.collision_penalty, self.gripper)
+        # Every action is a new (p1, p2, r): the scorer's region cache (~3 MB an entry)
+        # would only grow, so drop it after the step.
+        scorer._cache.clear()
         info = {"form_closure": out.form_closure, "gqs": out.gqs, "collided": out.collided,
                 "object_id": oid, "index": self.index, "params": out.params.as_array(),
                 "pose": np.array(out.pose)}

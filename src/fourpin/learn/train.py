@@ -140,6 +140,20 @@ class TrainCallback(BaseCallback):
         self.bar.close()
 
 
+def _truncate_progress(path: Path, episodes: int) -> None:
+    """Drop progress rows logged after the checkpoint (their episodes are trained again)."""
+    if not path.is_file():
+        return
+    with path.open() as f:
+        rows = [r for r in csv.DictReader(f) if int(r["episodes"]) <= episodes]
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, CSV_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
 def build_model(cfg: dict[str, Any], env: VecEnv, run_dir: Path) -> PPO:
     """A fresh PPO with the paper's hyper-parameters from ``cfg['ppo']``."""
     p = cfg["ppo"]
@@ -173,6 +187,7 @@ def train(cfg: dict[str, Any], total_episodes: int | None = None,
     if ckpt.is_file():  # Algorithm 1, line 4: previous weights and episode count
         model = PPO.load(ckpt, env=env, device="cpu", tensorboard_log=str(run_dir / "tb"))
         model._last_obs = None  # force a reset on the new envs
+        _truncate_progress(run_dir / "progress.csv", int(model.num_timesteps))
     else:
         model = build_model(cfg, env, run_dir)
     wall = float(getattr(model, "wall_s", 0.0))

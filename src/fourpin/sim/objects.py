@@ -89,9 +89,12 @@ class ObjectFactory:
                                    visualFramePosition=(-com).tolist(), physicsClientId=c)
         body = pb.createMultiBody(mass, col, vis, [0, 0, 1], physicsClientId=c)
         obj = SimObject(body, poly, h, mass, com)
+        # friction anchors: static friction holds position instead of letting the solver's
+        # velocity-level friction creep (measured: Z and star columns squeezed at 2 x 20 N
+        # otherwise ratchet into tilting out of the pins within seconds)
         pb.changeDynamics(body, -1, localInertiaDiagonal=_prism_inertia(poly, h, mass).tolist(),
                           collisionMargin=float(self.world.cfg["physics"]["collision_margin"]),
-                          physicsClientId=c)
+                          frictionAnchor=1, physicsClientId=c)
         mu = float(self.world.cfg["friction"]["object"]) if friction is None else friction
         self.world.set_friction(body, -1, mu)
         self.place(obj, pose_world)
