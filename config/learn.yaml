@@ -50,7 +50,8 @@ env:
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
-  pool_objects: 1000            # training objects the env samples (first ones of the dataset)
+  pool_objects: 800             # training objects the envs sample (the dataset's first ones),
+                                # split between the n_envs envs: ~9 MB of GraspScorer each
 
 ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 defaults
   buffer_size: 512              # rollout buffer, all envs together (n_steps = 512 / n_envs)

@@ -69,3 +69,14 @@ def test_rerun_after_completion_trains_nothing(cfg: dict[str, Any]) -> None:
     before = json.loads((run / "checkpoint.json").read_text())["episodes"]
     model = train.train(cfg, total_episodes=before, progress=False)
     assert model.num_timesteps == before
+
+
+def test_parallel_envs_hold_disjoint_objects(cfg: dict[str, Any]) -> None:
+    from fourpin.learn.env import Pool
+
+    parts = [Pool.from_dataset(cfg["dataset"]["path"], 4, (k, 2)) for k in range(2)]
+    ids = [set(p.object_ids.tolist()) for p in parts]
+    assert ids[0].isdisjoint(ids[1]) and ids[0] | ids[1] == {0, 1, 2, 3}
+    assert sum(len(p) for p in parts) == cfg["dataset"]["n_images"]
+    with pytest.raises(ValueError, match="part"):
+        Pool.from_dataset(cfg["dataset"]["path"], 4, (2, 2))

@@ -49,20 +49,25 @@ class Pool:
         return len(self.object_ids)
 
     @classmethod
-    def from_dataset(cls, path: str, max_objects: int | None = None) -> Pool:
-        """Pool of a dataset's samples whose object id is below ``max_objects`` (all if None)."""
+    def from_dataset(cls, path: str, max_objects: int | None = None,
+                     part: tuple[int, int] = (0, 1)) -> Pool:
+        """Pool of a dataset's samples whose object id is below ``max_objects`` (all if None)
+        and, with ``part = (k, n)``, is k modulo n: parallel envs then hold disjoint objects
+        (a GraspScorer takes ~9 MB, so each env caches only its share)."""
         from fourpin.learn.dataset import Dataset
         from fourpin.random_objects import training_set
 
+        k, n = part
+        if not 0 <= k < n:
+            raise ValueError(f"part must be (k, n) with 0 <= k < n, got {part}")
         ds = Dataset.open(path)
-        n_obj = int(ds.meta["n_objects"])
-        if max_objects is not None and max_objects < n_obj:
-            keep = np.flatnonzero(ds.object_ids < max_objects)
-            n_obj = max_objects
-            return cls(ds.images[keep], ds.frames[keep], ds.supports[keep],
-                       ds.object_ids[keep], ds.view_poses[keep], training_set(n_obj))
-        return cls(ds.images, ds.frames, ds.supports, ds.object_ids, ds.view_poses,
-                   training_set(n_obj))
+        n_obj = int(ds.meta["n_objects"]) if max_objects is None else min(
+            int(max_objects), int(ds.meta["n_objects"]))
+        keep = np.flatnonzero((ds.object_ids < n_obj) & (ds.object_ids % n == k))
+        if len(keep) == 0:
+            raise ValueError(f"no samples of objects < {n_obj} in part {part}")
+        return cls(ds.images[keep], ds.frames[keep], ds.supports[keep], ds.object_ids[keep],
+                   ds.view_poses[keep], training_set(n_obj))
 
     def scorer(self, object_id: int) -> Any:
         """The object's ``GraspScorer`` (built on first use, then cached)."""

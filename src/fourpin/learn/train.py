@@ -32,12 +32,14 @@ CSV_FIELDS = ("episodes", "mean_reward", "form_closure_rate", "collision_rate", 
 
 
 def make_env(cfg: dict[str, Any], rank: int = 0) -> Any:
-    """Build the training env: pooled images -> frozen VAE latent (LatentObservation)."""
+    """Build env ``rank`` of ``ppo.n_envs``: its share of the pooled objects, observed
+    through the frozen VAE encoder (LatentObservation, latents precomputed)."""
     from fourpin.learn import vae
     from fourpin.learn.env import GraspEnv, LatentObservation, Pool
 
     torch.set_num_threads(int(cfg["ppo"].get("threads", 1)))
-    pool = Pool.from_dataset(cfg["dataset"]["path"], int(cfg["env"]["pool_objects"]))
+    pool = Pool.from_dataset(cfg["dataset"]["path"], int(cfg["env"]["pool_objects"]),
+                             (rank, int(cfg["ppo"]["n_envs"])))
     model, _ = vae.load(resolve(cfg["vae"]["path"]))
     env = LatentObservation(GraspEnv(pool, cfg["env"]), vae.Encoder(model), precompute=True)
     env.reset(seed=int(cfg["ppo"]["seed"]) + rank)
