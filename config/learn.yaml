@@ -19,6 +19,14 @@ dataset:
 # Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
 # view_distance above the object) when the image is taken: the node centres the camera
 # roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
+# The PPO env's pool (same camera and observation as the dataset): more objects than the
+# VAE needed, so that the policy cannot memorise shapes. `fourpin dataset --pool`.
+pool:
+  path: data/pool_64.npy
+  n_images: 30000
+  n_objects: 5000               # random_objects.training_set(5000): disjoint from test_set
+  seed: 5
+
 view:
   xy_jitter: 0.020              # m, uniform per axis
   gamma: [-3.141592653589793, 3.141592653589793]   # rad, uniform
@@ -50,8 +58,7 @@ env:
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
-  pool_objects: 800             # training objects the envs sample (the dataset's first ones),
-                                # split between the n_envs envs: ~9 MB of GraspScorer each
+  max_scorers: 256              # GraspScorers kept per env (LRU; ~9 MB each)
 
 ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 defaults
   buffer_size: 512              # rollout buffer, all envs together (n_steps = 512 / n_envs)

@@ -20,6 +20,8 @@ physics:
 #   near_zero: the "form, not friction" runs use 0.001 on pins AND table, so the object's
 #         weight is carried by the (frictionless) table and only the pins' geometry can
 #         resist a planar force.
+# Objects use Bullet friction anchors (static friction holds position; without them the
+# velocity-level friction lets squeezed Z and star columns ratchet into tilting, measured).
 friction:
   pin: 0.3
   table: 0.5
@@ -50,12 +52,11 @@ arm:
   position_gain: 0.3        # PyBullet POSITION_CONTROL positionGain (Kp, normalised)
   velocity_gain: 1.0
   max_joint_speed: 1.0      # rad/s used for planned motions (driver limit 3.1416 rad/s)
-  settle_tolerance: 0.001   # rad, target reached
 
 gripper:
   # p1, p2 (palm gears) and r (belt) set the pins' x slides, stiff position axes; q (the
   # centre motors) is a force-limited DC-motor axis: max_effort, max_speed from gripper.yaml.
-  spread_max_force: 100.0   # N per pin slide while it moves (locked by its limits on arrival)
+  spread_max_force: 100.0   # N per pin slide while it moves (fixed to its palm on arrival)
   belt_max_force: 1000.0    # N, the belt coupling both palms' centre axes (q1 = q2)
   spread_speed: 0.05        # m/s, pin / palm repositioning speed
   position_gain: 0.2
@@ -65,7 +66,7 @@ gripper:
 grasp:
   pin_tip_clearance: 0.006  # m, pin tips above the table top while grasping
   lift_height: 0.10         # m
-  approach_height: 0.15     # m, {G} above the object's top face (= camera view_distance)
+  approach_height: 0.15     # m, {G} above its grasp pose before the straight descent
   close_time: 1.5           # s, max time the palms get to close
   hold_threshold: 0.005     # m, object must follow the gripper within this during the lift
 
@@ -79,4 +80,3 @@ disturbance:                # Table 1 prototype experiment (paper Sec. 4.2)
   placement_noise: [0.0005, 0.0087]   # (m, rad) std of the manual placement (0.5 mm, 0.5 deg)
   threshold_position: 0.002           # m, success: pose relative to {G} moved less than this
   threshold_angle: 0.0349             # rad (2 deg)
-  trials: 20

@@ -15,6 +15,14 @@ dataset:
   image_size: 256
   seed: 1
 
+# The PPO env's pool (same camera and observation as the dataset): more objects than the
+# VAE needed, so that the policy cannot memorise shapes. `fourpin dataset --pool`.
+pool:
+  path: data/pool_256.npy
+  n_images: 30000
+  n_objects: 5000               # random_objects.training_set(5000): disjoint from test_set
+  seed: 5
+
 view:
   xy_jitter: 0.020
   gamma: [-3.141592653589793, 3.141592653589793]
@@ -41,7 +49,7 @@ env:
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05
-  pool_objects: 1000
+  max_scorers: 256              # GraspScorers kept per env (LRU; ~9 MB each)
 
 ppo:
   buffer_size: 512

@@ -33,7 +33,7 @@ def cfg_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     c = copy.deepcopy(config.load("learn"))
     c["dataset"].update(path=str(d / "ds.npy"), n_images=64, n_objects=4, image_size=32)
     c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=1, batch_size=32)
-    c["env"]["pool_objects"] = 4
+    c["pool"].update(path=str(d / "ds.npy"), n_objects=4)
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), buffer_size=BUFFER,
                     checkpoint_every=EVERY, n_envs=2, vec_env="dummy")
     dataset.generate(c, progress=False)
@@ -97,6 +97,7 @@ def test_sigkill_after_checkpoint_then_rerun_resumes(cfg_file: tuple[Path, dict]
     assert proc.returncode == 0
     assert json.loads(out.strip().splitlines()[-1])["episodes"] == target
     # the rerun trained only the missing rollouts, continuing the checkpoint's count
-    assert _csv_episodes(run)[len(before):] == [target]
+    # (progress rows logged after the checkpoint are dropped on resume: retrained)
+    assert _csv_episodes(run) == [e for e in before if e <= saved] + [target]
     assert _checkpoint_episodes(run) == target
     assert json.loads((run / "checkpoint.json").read_text())["episodes"] == target

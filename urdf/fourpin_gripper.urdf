@@ -11,21 +11,21 @@
     <collision><origin xyz="0 0 0.034" rpy="0 0 0"/><geometry><box size="0.14 0.07 0.068"/></geometry></collision>
   </link>
   <link name="gripper_frame">
-    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.66667e-08" iyy="1.66667e-08" izz="1.66667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.666666667e-08" iyy="1.666666667e-08" izz="1.666666667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="gripper_frame_fixed_joint" type="fixed">
     <parent link="gripper_base"/><child link="gripper_frame"/>
     <origin xyz="0 0 0.08" rpy="0 0 0"/>
   </joint>
   <link name="camera_link">
-    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.66667e-08" iyy="1.66667e-08" izz="1.66667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.666666667e-08" iyy="1.666666667e-08" izz="1.666666667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="camera_fixed_joint" type="fixed">
     <parent link="gripper_frame"/><child link="camera_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
   <link name="palm1_link">
-    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.05"/><inertia ixx="3.33333e-07" iyy="4.19333e-05" izz="4.17333e-05" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.05"/><inertia ixx="3.333333333e-07" iyy="4.193333333e-05" izz="4.173333333e-05" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 -0.006" rpy="0 0 0"/><geometry><box size="0.1 0.004 0.008"/></geometry><material name="palm"/></visual>
   </link>
   <joint name="palm1_q_joint" type="prismatic">
@@ -35,7 +35,7 @@
     <limit lower="0.004" upper="0.05" effort="20" velocity="0.05"/>
   </joint>
   <link name="pin1_link">
-    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.01331721126"/><inertia ixx="4.025127103e-06" iyy="4.025127103e-06" izz="5.992745066e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
@@ -46,7 +46,7 @@
     <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="pin2_link">
-    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.01331721126"/><inertia ixx="4.025127103e-06" iyy="4.025127103e-06" izz="5.992745066e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
@@ -57,7 +57,7 @@
     <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="palm2_link">
-    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.05"/><inertia ixx="3.33333e-07" iyy="4.19333e-05" izz="4.17333e-05" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 -0.006" rpy="0 0 0"/><mass value="0.05"/><inertia ixx="3.333333333e-07" iyy="4.193333333e-05" izz="4.173333333e-05" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 -0.006" rpy="0 0 0"/><geometry><box size="0.1 0.004 0.008"/></geometry><material name="palm"/></visual>
   </link>
   <joint name="palm2_q_joint" type="prismatic">
@@ -67,7 +67,7 @@
     <limit lower="0.004" upper="0.05" effort="20" velocity="0.05"/>
   </joint>
   <link name="pin3_link">
-    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.01331721126"/><inertia ixx="4.025127103e-06" iyy="4.025127103e-06" izz="5.992745066e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>
@@ -78,7 +78,7 @@
     <limit lower="-0.06" upper="0.06" effort="100" velocity="0.05"/>
   </joint>
   <link name="pin4_link">
-    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.0133172"/><inertia ixx="4.02513e-06" iyy="4.02513e-06" izz="5.99275e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.01331721126"/><inertia ixx="4.025127103e-06" iyy="4.025127103e-06" izz="5.992745066e-08" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><cylinder radius="0.003" length="0.06"/></geometry></collision>
   </link>

@@ -53,7 +53,7 @@ UR5E_RADIUS = {"base_link": 0.075, "shoulder_link": 0.06, "upper_arm_link": 0.05
 
 
 def _f(v: float) -> str:
-    return f"{v:.6g}"
+    return f"{v:.10g}"
 
 
 def _xyz(v: tuple[float, float, float]) -> str:

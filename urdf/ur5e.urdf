@@ -11,7 +11,7 @@
     <collision><origin xyz="0 0 0.045" rpy="0 0 0"/><geometry><cylinder radius="0.075" length="0.09"/></geometry></collision>
   </link>
   <link name="shoulder_link">
-    <inertial><origin xyz="0 0 0.15625" rpy="0 0 0"/><mass value="3.761"/><inertia ixx="0.00888732" iyy="0.00888732" izz="0.0067698" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.15625" rpy="0 0 0"/><mass value="3.761"/><inertia ixx="0.008887321354" iyy="0.008887321354" izz="0.0067698" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.15625" rpy="0 0 0"/><geometry><cylinder radius="0.06" length="0.1325"/></geometry><material name="ur_blue"/></visual>
     <collision><origin xyz="0 0 0.15625" rpy="0 0 0"/><geometry><cylinder radius="0.06" length="0.1325"/></geometry></collision>
   </link>
@@ -19,32 +19,32 @@
     <parent link="base_link"/><child link="shoulder_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.28319" upper="6.28319" effort="150" velocity="3.1416"/>
+    <limit lower="-6.283185307" upper="6.283185307" effort="150" velocity="3.1416"/>
   </joint>
   <link name="upper_arm_link">
-    <inertial><origin xyz="-0.2125 0 0" rpy="0 1.5708 0"/><mass value="8.058"/><inertia ixx="0.127164" iyy="0.127164" izz="0.0117486" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="-0.2125 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.054" length="0.425"/></geometry><material name="ur_grey"/></visual>
-    <collision><origin xyz="-0.2125 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.054" length="0.425"/></geometry></collision>
+    <inertial><origin xyz="-0.2125 0 0" rpy="0 1.570796327 0"/><mass value="8.058"/><inertia ixx="0.1271639695" iyy="0.1271639695" izz="0.011748564" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="-0.2125 0 0" rpy="0 1.570796327 0"/><geometry><cylinder radius="0.054" length="0.425"/></geometry><material name="ur_grey"/></visual>
+    <collision><origin xyz="-0.2125 0 0" rpy="0 1.570796327 0"/><geometry><cylinder radius="0.054" length="0.425"/></geometry></collision>
   </link>
   <joint name="shoulder_lift_joint" type="revolute">
     <parent link="shoulder_link"/><child link="upper_arm_link"/>
-    <origin xyz="0 0 0.1625" rpy="1.5708 0 0"/>
+    <origin xyz="0 0 0.1625" rpy="1.570796327 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.28319" upper="6.28319" effort="150" velocity="3.1416"/>
+    <limit lower="-6.283185307" upper="6.283185307" effort="150" velocity="3.1416"/>
   </joint>
   <link name="forearm_link">
-    <inertial><origin xyz="-0.1961 0 0" rpy="0 1.5708 0"/><mass value="2.846"/><inertia ixx="0.0376196" iyy="0.0376196" izz="0.0022768" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="-0.1961 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.04" length="0.3922"/></geometry><material name="ur_grey"/></visual>
-    <collision><origin xyz="-0.1961 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.04" length="0.3922"/></geometry></collision>
+    <inertial><origin xyz="-0.1961 0 0" rpy="0 1.570796327 0"/><mass value="2.846"/><inertia ixx="0.03761957589" iyy="0.03761957589" izz="0.0022768" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="-0.1961 0 0" rpy="0 1.570796327 0"/><geometry><cylinder radius="0.04" length="0.3922"/></geometry><material name="ur_grey"/></visual>
+    <collision><origin xyz="-0.1961 0 0" rpy="0 1.570796327 0"/><geometry><cylinder radius="0.04" length="0.3922"/></geometry></collision>
   </link>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
     <origin xyz="-0.425 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.14159" upper="3.14159" effort="150" velocity="3.1416"/>
+    <limit lower="-3.141592654" upper="3.141592654" effort="150" velocity="3.1416"/>
   </joint>
   <link name="wrist_1_link">
-    <inertial><origin xyz="0 0 0.06665" rpy="0 0 0"/><mass value="1.37"/><inertia ixx="0.00252318" iyy="0.00252318" izz="0.00098914" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.06665" rpy="0 0 0"/><mass value="1.37"/><inertia ixx="0.002523184942" iyy="0.002523184942" izz="0.00098914" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.06665" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.1333"/></geometry><material name="ur_blue"/></visual>
     <collision><origin xyz="0 0 0.06665" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.1333"/></geometry></collision>
   </link>
@@ -52,32 +52,32 @@
     <parent link="forearm_link"/><child link="wrist_1_link"/>
     <origin xyz="-0.3922 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.28319" upper="6.28319" effort="28" velocity="3.1416"/>
+    <limit lower="-6.283185307" upper="6.283185307" effort="28" velocity="3.1416"/>
   </joint>
   <link name="wrist_2_link">
-    <inertial><origin xyz="0 0 0.04985" rpy="0 0 0"/><mass value="1.3"/><inertia ixx="0.00154614" iyy="0.00154614" izz="0.0009386" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.04985" rpy="0 0 0"/><mass value="1.3"/><inertia ixx="0.001546143083" iyy="0.001546143083" izz="0.0009386" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.04985" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.0997"/></geometry><material name="ur_grey"/></visual>
     <collision><origin xyz="0 0 0.04985" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.0997"/></geometry></collision>
   </link>
   <joint name="wrist_2_joint" type="revolute">
     <parent link="wrist_1_link"/><child link="wrist_2_link"/>
-    <origin xyz="0 0 0.1333" rpy="1.5708 0 0"/>
+    <origin xyz="0 0 0.1333" rpy="1.570796327 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.28319" upper="6.28319" effort="28" velocity="3.1416"/>
+    <limit lower="-6.283185307" upper="6.283185307" effort="28" velocity="3.1416"/>
   </joint>
   <link name="wrist_3_link">
-    <inertial><origin xyz="0 0 0.0498" rpy="0 0 0"/><mass value="0.365"/><inertia ixx="0.000395178" iyy="0.000395178" izz="0.00018688" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0.0498" rpy="0 0 0"/><mass value="0.365"/><inertia ixx="0.0003951782" iyy="0.0003951782" izz="0.00018688" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.0498" rpy="0 0 0"/><geometry><cylinder radius="0.032" length="0.0996"/></geometry><material name="ur_blue"/></visual>
     <collision><origin xyz="0 0 0.0498" rpy="0 0 0"/><geometry><cylinder radius="0.032" length="0.0996"/></geometry></collision>
   </link>
   <joint name="wrist_3_joint" type="revolute">
     <parent link="wrist_2_link"/><child link="wrist_3_link"/>
-    <origin xyz="0 0 0.0997" rpy="-1.5708 0 0"/>
+    <origin xyz="0 0 0.0997" rpy="-1.570796327 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.28319" upper="6.28319" effort="28" velocity="3.1416"/>
+    <limit lower="-6.283185307" upper="6.283185307" effort="28" velocity="3.1416"/>
   </joint>
   <link name="tool0">
-    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.66667e-08" iyy="1.66667e-08" izz="1.66667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.001"/><inertia ixx="1.666666667e-08" iyy="1.666666667e-08" izz="1.666666667e-08" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <joint name="wrist_3_link-tool0_fixed_joint" type="fixed">
     <parent link="wrist_3_link"/><child link="tool0"/>

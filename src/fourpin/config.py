@@ -21,7 +21,7 @@ def config_dir() -> Path:
     return Path(os.environ.get("FOURPIN_CONFIG_DIR", _DEFAULT_DIR))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load(name: str) -> dict[str, Any]:
     """Parse ``config/<name>.yaml`` (cached); raise FileNotFoundError with the path tried."""
     path = config_dir() / f"{name}.yaml"

@@ -57,7 +57,7 @@ class GripperParams:
     def validate(self, spec: GripperSpec | None = None) -> GripperParams:
         """Raise ValueError naming the first parameter that is not finite or out of range."""
         spec = spec or default_spec()
-        for name, value in zip(PARAM_NAMES, astuple(self)):
+        for name, value in zip(PARAM_NAMES, astuple(self), strict=True):
             lo, hi = spec.ranges[name]
             if not np.isfinite(value):
                 raise ValueError(f"gripper parameter {name} is not finite: {value}")

@@ -10,7 +10,8 @@
   VAE's reconstructions (the learning pipeline's own renderer, observer and plot);
 * ``ppo_learning_curve.png``: the PPO run's ``progress.csv`` (the learning pipeline's plot);
 * ``success_vs_disturbance.png``: physical success against the disturbance force for
-  the planner and the policy, from ``fourpin table2 --json`` files, beside the paper's.
+  the planner and the policy, from the ``table2_*.json`` files ``fourpin table2 --out``
+  wrote, beside the paper's rows.
 
 A figure whose inputs do not exist yet (no trained model, no table JSON) is skipped and
 reported, the others are still drawn. Lengths in metres (drawn in mm), forces in N.
@@ -184,42 +185,42 @@ def ppo_curve_figure(path: Path, cfg: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_table2(results: Path) -> dict[str, dict[str, Any]]:
-    """``{method: table2 JSON}`` of the ``table2_<method>.json`` files in ``results``."""
-    out = {}
-    for method in ("planner", "policy"):
-        f = results / f"table2_{method}.json"
-        if f.is_file():
-            out[method] = json.loads(f.read_text())
-    return out
+    """``{file stem: table2 JSON}`` of every ``table2_*.json`` in ``results`` (sorted)."""
+    return {f.stem: json.loads(f.read_text()) for f in sorted(results.glob("table2_*.json"))}
+
+
+def _label(t: dict[str, Any]) -> str:
+    """Legend label of one Table 2 result."""
+    extra = ", true contour" if t.get("contour") == "true" else ""
+    return f"ours: {t['method']}{extra} ({t['objects']} x {t['trials']})"
 
 
 def disturbance_figure(path: Path, results: Path) -> dict[str, Any]:
-    """Success rate against disturbance force, per method, beside the paper's Table 2 rows."""
+    """Success rate against disturbance force, per Table 2 run, beside the paper's rows."""
     tables = load_table2(results)
     if not tables:
-        raise MissingInput(f"no table2_planner.json / table2_policy.json in {results} "
-                           "(run `fourpin table2 --method ... --json`)")
+        raise MissingInput(f"no table2_*.json in {results} "
+                           "(run `fourpin table2 --method ... --out FILE`)")
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    colours = {"planner": "tab:blue", "policy": "tab:orange"}
-    for method, t in tables.items():
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for t, c in zip(tables.values(), ("tab:blue", "tab:orange", "tab:green", "tab:purple",
+                                      "tab:brown"), strict=False):
         f = [row["force_n"] for row in t["by_force"]]
         s = [100 * row["success_rate"] for row in t["by_force"]]
-        ax.plot(f, s, "o-", c=colours[method],
-                label=f"ours, {method} ({t['objects']} x {t['trials']})")
-    for (name, row), c in zip(PAPER_ROWS.items(), ("tab:blue", "tab:orange"), strict=True):
+        ax.plot(f, s, "o-", c=c, label=_label(t))
+    for (name, row), c in zip(PAPER_ROWS.items(), ("0.3", "0.6"), strict=True):
         ax.plot([0, 5], [row["success_rate"] * 100, row["success_rate_5n"] * 100], "s--",
-                c=c, alpha=0.5, mfc="none", label=f"paper: {name}")
+                c=c, mfc="none", label=f"paper: {name}")
     ax.set_xlabel("disturbance force (N), random planar direction, 5 s")
     ax.set_ylabel("physical success (%)")
     ax.set_ylim(0, 102)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=7, loc="lower left")
     ax.set_title("Grasp success vs disturbance (Table 2 protocol)")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
-    return {m: str(results / f"table2_{m}.json") for m in tables}
+    return {"tables": [str(results / f"{n}.json") for n in tables]}
 
 
 def make_figures(out: Path, results: Path, cfg: dict[str, Any] | None = None,
@@ -269,7 +270,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("figures", help="draw the paper's figures as PNG files")
     p.add_argument("--out", default="docs/figures", help="output folder (default docs/figures)")
     p.add_argument("--results", default="docs/results",
-                   help="folder with table2_<method>.json (default docs/results)")
+                   help="folder with table2_*.json files (default docs/results)")
     p.add_argument("--config", help="learning config YAML (default config/learn.yaml)")
     p.add_argument("--only", nargs="+", choices=FIGURES, help="draw only these figures")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -115,6 +115,8 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
             row[col] = sum(bool(r["held"]) for r in trials_)
             row[f"{col}_max_displacement_m"] = max((r["displacement"] for r in trials_),
                                                   default=float("nan"))
+            row[f"{col}_max_push_displacement_m"] = max(
+                (r["max_displacement"] for r in trials_), default=float("nan"))
         rows.append(row)
     total = len(names) * trials
     rate = {col: sum(r[col] for r in rows) / total for col in COLUMNS}

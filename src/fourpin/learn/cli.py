@@ -28,10 +28,11 @@ def _dataset(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.config)
     if args.n_images is not None:
-        cfg["dataset"]["n_images"] = args.n_images
+        cfg["pool" if args.pool else "dataset"]["n_images"] = args.n_images
     t0 = time.monotonic()
-    path = generate(cfg, overwrite=args.overwrite)
-    print(json.dumps({"path": str(path), "n_images": cfg["dataset"]["n_images"],
+    path = generate(cfg, overwrite=args.overwrite, pool=args.pool)
+    print(json.dumps({"path": str(path), "n_images": cfg["pool" if args.pool else "dataset"][
+                          "n_images"],
                       "wall_s": time.monotonic() - t0}))
     return 0
 
@@ -76,7 +77,8 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.config)
     policy = GraspPolicy.load(args.policy, cfg)
-    res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json)
+    res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json,
+                   planner=args.planner)
     print(json.dumps(res, indent=None if args.json else 1))
     return 0
 
@@ -90,6 +92,8 @@ def register(subparsers: Any) -> None:
     common(p)
     p.add_argument("--n-images", type=int, help="override dataset.n_images")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.add_argument("--pool", action="store_true",
+                   help="render the PPO env's pool (config section pool) instead")
     p.set_defaults(func=_dataset)
 
     p = subparsers.add_parser("train-vae", help="train the VAE (resumes from its checkpoint)")
@@ -108,5 +112,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", help="policy zip (default ppo.out)")
     p.add_argument("--objects", type=int, default=100, help="held-out objects (default 100)")
     p.add_argument("--poses", type=int, help="view poses per object (default from config)")
+    p.add_argument("--planner", action="store_true",
+                   help="also run the synthetic planner on the objects (its success, time)")
     p.add_argument("--json", action="store_true", help="print one JSON object only")
     p.set_defaults(func=_evaluate_policy)

@@ -108,11 +108,16 @@ class Dataset:
                    meta.pop("supports"), meta)
 
 
-def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True) -> Path:
-    """Render the dataset described by ``cfg`` (config/learn.yaml layout); return its path."""
+def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True,
+             pool: bool = False) -> Path:
+    """Render the dataset described by ``cfg`` (config/learn.yaml layout); return its path.
+
+    ``pool=True`` renders the PPO env's pool instead: the ``pool`` section's path, size,
+    object count and seed over the ``dataset`` section's camera and observation.
+    """
     from fourpin.random_objects import training_set
 
-    d = cfg["dataset"]
+    d = {**cfg["dataset"], **cfg["pool"]} if pool else cfg["dataset"]
     path = resolve(d["path"])
     meta_path = Path(str(path) + ".meta.npz")
     if meta_path.is_file() and not overwrite:

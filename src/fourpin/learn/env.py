@@ -10,6 +10,7 @@ frozen VAE encoder's posterior mean, the paper's observation.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Any
 
 import gymnasium as gym
@@ -32,7 +33,7 @@ class Pool:
 
     def __init__(self, images: np.ndarray, frames: np.ndarray, supports: np.ndarray,
                  object_ids: np.ndarray, view_poses: np.ndarray,
-                 polygons: list[np.ndarray]) -> None:
+                 polygons: list[np.ndarray], max_scorers: int = 256) -> None:
         if not (len(images) == len(frames) == len(supports) == len(object_ids)
                 == len(view_poses) > 0):
             raise ValueError("pool needs equally many (>0) images, frames, supports, object "
@@ -43,14 +44,15 @@ class Pool:
         self.images, self.frames, self.supports = images, frames, supports
         self.object_ids, self.view_poses = object_ids, view_poses
         self.polygons = polygons
-        self._scorers: dict[int, Any] = {}
+        self.max_scorers = int(max_scorers)
+        self._scorers: OrderedDict[int, Any] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self.object_ids)
 
     @classmethod
     def from_dataset(cls, path: str, max_objects: int | None = None,
-                     part: tuple[int, int] = (0, 1)) -> Pool:
+                     part: tuple[int, int] = (0, 1), max_scorers: int = 256) -> Pool:
         """Pool of a dataset's samples whose object id is below ``max_objects`` (all if None)
         and, with ``part = (k, n)``, is k modulo n: parallel envs then hold disjoint objects
         (a GraspScorer takes ~9 MB, so each env caches only its share)."""
@@ -67,15 +69,20 @@ class Pool:
         if len(keep) == 0:
             raise ValueError(f"no samples of objects < {n_obj} in part {part}")
         return cls(ds.images[keep], ds.frames[keep], ds.supports[keep], ds.object_ids[keep],
-                   ds.view_poses[keep], training_set(n_obj))
+                   ds.view_poses[keep], training_set(n_obj), max_scorers)
 
     def scorer(self, object_id: int) -> Any:
-        """The object's ``GraspScorer`` (built on first use, then cached)."""
+        """The object's ``GraspScorer``: built on first use, kept in an LRU of
+        ``max_scorers`` (each holds ~9 MB of envelope tables)."""
         s = self._scorers.get(object_id)
         if s is None:
             from fourpin.gqs import GraspScorer
 
             s = self._scorers[object_id] = GraspScorer(self.polygons[object_id])
+            if len(self._scorers) > self.max_scorers:
+                self._scorers.popitem(last=False)
+        else:
+            self._scorers.move_to_end(object_id)
         return s
 
 

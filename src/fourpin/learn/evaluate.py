@@ -5,8 +5,11 @@ view poses (config ``view``, ``evaluate.seed``), the camera image is rendered wi
 dataset's renderer, the policy plans from the image alone, and the grasp is executed
 analytically (:func:`fourpin.learn.action.execute`: descend, settle, close, Eq. 5) on the
 true polygon. Success = the settled grasp is a form closure (GQS > 1). The same samples
-are also scored with uniformly random actions (read by the same
-:class:`~fourpin.learn.action.ActionMap`) as a baseline. Physical success (with and
+are also scored with two baselines read by the same
+:class:`~fourpin.learn.action.ActionMap`: uniformly random actions, and the prior alone
+(the action 0, what PPO starts from). ``planner=True`` adds the synthetic planner
+(``fourpin.planner.plan`` on the true polygon): the fraction of objects it finds a
+form-closure grasp for and its planning time. Physical success (with and
 without 5 N) is measured through the sim by ``fourpin table2 --method policy``.
 """
 
@@ -25,7 +28,8 @@ from fourpin.learn.policy import GraspPolicy
 
 
 def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
-             poses_per_object: int | None = None, progress: bool = True) -> dict[str, Any]:
+             poses_per_object: int | None = None, progress: bool = True,
+             planner: bool = False) -> dict[str, Any]:
     """Return success rates, mean rewards and planning times (s) as a JSON-able dict."""
     from fourpin.gqs import GraspScorer
     from fourpin.random_objects import test_set
@@ -38,7 +42,8 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
     render = make_renderer(cfg["dataset"]["renderer"])
     pen = float(cfg["env"]["collision_penalty"])
     rows: dict[str, list[float]] = {n: [] for n in (
-        "success", "reward", "collided", "plan_s", "rand_success", "rand_reward")}
+        "success", "reward", "collided", "plan_s", "rand_success", "rand_reward",
+        "prior_success", "prior_reward")}
     per_object = np.zeros(len(polys))
     scorer = None
     for i in tqdm(range(len(ids)), desc="evaluate", unit="grasp", disable=not progress):
@@ -55,17 +60,32 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
         rows["collided"].append(out.collided)
         per_object[j] += out.form_closure / k
         ob = policy.observer(img)
-        rand = policy.action_map.to_physical(rng.uniform(-1, 1, 6), ob.support)
-        rand[3:] = compose(ob.frame, rand[3:])
-        ro = execute(scorer, polys[j], rand, poses[i], pen)
-        rows["rand_success"].append(ro.form_closure)
-        rows["rand_reward"].append(ro.reward)
+        for name, a in (("rand", rng.uniform(-1, 1, 6)), ("prior", np.zeros(6))):
+            phys = policy.action_map.to_physical(a, ob.support)
+            phys[3:] = compose(ob.frame, phys[3:])
+            base = execute(scorer, polys[j], phys, poses[i], pen)
+            rows[f"{name}_success"].append(base.form_closure)
+            rows[f"{name}_reward"].append(base.reward)
     m = {n: float(np.mean(v)) for n, v in rows.items()}
-    return {"objects": len(polys), "poses_per_object": k, "grasps": len(ids),
+    extra: dict[str, Any] = {}
+    if planner:
+        from fourpin.planner import plan
+
+        found, times = [], []
+        for poly in tqdm(polys, desc="planner", unit="obj", disable=not progress):
+            t0 = time.perf_counter()
+            g = plan(poly)
+            times.append(time.perf_counter() - t0)
+            found.append(g is not None and bool(g.form_closure))
+        extra["planner"] = {"success_rate": float(np.mean(found)),
+                            "planning_time_s": float(np.mean(times))}
+    return {**extra, "objects": len(polys), "poses_per_object": k, "grasps": len(ids),
             "success_rate": m["success"], "mean_reward": m["reward"],
             "collision_rate": m["collided"],
             "planning_time_s": m["plan_s"], "planning_time_max_s": float(np.max(rows["plan_s"])),
             "objects_all_success": int(np.sum(per_object == 1.0)),
             "random_policy": {"success_rate": m["rand_success"],
                               "mean_reward": m["rand_reward"]},
+            "prior_action": {"success_rate": m["prior_success"],
+                             "mean_reward": m["prior_reward"]},
             "timestamp": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}

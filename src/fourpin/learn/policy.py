@@ -74,6 +74,7 @@ class GraspPolicy:
     def load(cls, path: str | Path | None = None, cfg: dict[str, Any] | None = None
              ) -> GraspPolicy:
         """Load ``path`` (default ``ppo.out`` of config/learn.yaml) and its sidecar/config."""
+        torch.set_num_threads(1)  # a small network: extra threads only spin (cores shared)
         cfg = cfg or config.load("learn")
         path = resolve(path or cfg["ppo"]["out"])
         if not path.is_file():

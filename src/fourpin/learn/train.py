@@ -38,8 +38,8 @@ def make_env(cfg: dict[str, Any], rank: int = 0) -> Any:
     from fourpin.learn.env import GraspEnv, LatentObservation, Pool
 
     torch.set_num_threads(int(cfg["ppo"].get("threads", 1)))
-    pool = Pool.from_dataset(cfg["dataset"]["path"], int(cfg["env"]["pool_objects"]),
-                             (rank, int(cfg["ppo"]["n_envs"])))
+    pool = Pool.from_dataset(cfg["pool"]["path"], int(cfg["pool"]["n_objects"]),
+                             (rank, int(cfg["ppo"]["n_envs"])), int(cfg["env"]["max_scorers"]))
     model, _ = vae.load(resolve(cfg["vae"]["path"]))
     env = LatentObservation(GraspEnv(pool, cfg["env"]), vae.Encoder(model), precompute=True)
     env.reset(seed=int(cfg["ppo"]["seed"]) + rank)

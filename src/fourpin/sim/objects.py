@@ -89,14 +89,17 @@ class ObjectFactory:
                                    visualFramePosition=(-com).tolist(), physicsClientId=c)
         body = pb.createMultiBody(mass, col, vis, [0, 0, 1], physicsClientId=c)
         obj = SimObject(body, poly, h, mass, com)
-        # friction anchors: static friction holds position instead of letting the solver's
-        # velocity-level friction creep (measured: Z and star columns squeezed at 2 x 20 N
-        # otherwise ratchet into tilting out of the pins within seconds)
         pb.changeDynamics(body, -1, localInertiaDiagonal=_prism_inertia(poly, h, mass).tolist(),
                           collisionMargin=float(self.world.cfg["physics"]["collision_margin"]),
-                          frictionAnchor=1, physicsClientId=c)
+                          physicsClientId=c)
         mu = float(self.world.cfg["friction"]["object"]) if friction is None else friction
         self.world.set_friction(body, -1, mu)
+        # friction anchors: static friction holds position instead of letting the solver's
+        # velocity-level friction creep (measured: Z and star columns squeezed at 2 x 20 N
+        # otherwise ratchet into tilting out of the pins within seconds); a frictionless
+        # object has no static friction to anchor
+        if mu > 10 * float(self.world.cfg["friction"]["near_zero"]):
+            pb.changeDynamics(body, -1, frictionAnchor=1, physicsClientId=c)
         self.place(obj, pose_world)
         return obj
 
