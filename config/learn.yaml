@@ -33,6 +33,7 @@ view:
 
 vae:
   path: models/vae.pt
+  run_dir: runs/vae               # per-epoch checkpoint (weights + optimizer)
   image_size: 64
   latent_dim: 128
   base_channels: 16

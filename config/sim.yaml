@@ -8,7 +8,9 @@ physics:
   time_step: 0.002
   solver_iterations: 50     # PGS iterations (PyBullet default)
   gravity: -9.81            # m/s^2 along z_W
-  contact_erp: 0.2          # contact error reduction: soft enough to keep squeezes quiet
+  # contact error reduction: 0.2 (Bullet default) lets a frictionless star tip wedge
+  # 9 mm between two pins under the 20 N squeeze (measured); 0.5 holds the geometry
+  contact_erp: 0.5
   # m, margin of the objects' convex hulls: Bullet's default (~1-2 mm, added outside the
   # hull) would make every object 2-4 mm wider than its cross-section for 3 mm pins
   collision_margin: 0.0001

@@ -29,6 +29,7 @@ view:
 
 vae:
   path: models/vae_256.pt
+  run_dir: runs/vae_256
   image_size: 256
   latent_dim: 128
   base_channels: 16

@@ -21,7 +21,8 @@ def cfg(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     d = tmp_path_factory.mktemp("learn")
     c = copy.deepcopy(config.load("learn"))
     c["dataset"].update(path=str(d / "ds.npy"), n_images=48, n_objects=4, image_size=32)
-    c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=2, batch_size=16)
+    c["vae"].update(path=str(d / "vae.pt"), run_dir=str(d / "vae_run"), image_size=32, epochs=2,
+                    batch_size=16)
     c["pool"].update(path=str(d / "ds.npy"), n_objects=4)  # the env samples the dataset
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), checkpoint_every=512,
                     n_envs=2, vec_env="dummy")

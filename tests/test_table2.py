@@ -115,3 +115,15 @@ def test_tiny_policy_run_with_the_shipped_policy() -> None:
     res = table2.run("policy", objects=1, trials=1, progress=False)
     _check_schema(res, "policy", 1, 1)
     assert res["planned_rate"] == 1.0                       # the policy always answers
+
+
+def test_journal_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
+    journal = tmp_path / "t2.partial.jsonl"
+    first = table2.run("planner", objects=1, trials=1, progress=False, journal=journal)
+    again = table2.run("planner", objects=2, trials=1, progress=False, journal=journal)
+    assert again["resumed_objects"] == 1
+    assert again["per_trial"][0] == first["per_trial"][0]   # object 0 read back, not rerun
+    assert [t["object"] for t in again["per_trial"]] == [0, 1]
+    assert len(journal.read_text().splitlines()) == 3       # settings + one line per object
+    with pytest.raises(ValueError, match="other settings"):
+        table2.run("planner", objects=2, trials=2, progress=False, journal=journal)

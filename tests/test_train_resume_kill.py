@@ -32,7 +32,8 @@ def cfg_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     d = tmp_path_factory.mktemp("resume_kill")
     c = copy.deepcopy(config.load("learn"))
     c["dataset"].update(path=str(d / "ds.npy"), n_images=64, n_objects=4, image_size=32)
-    c["vae"].update(path=str(d / "vae.pt"), image_size=32, epochs=1, batch_size=32)
+    c["vae"].update(path=str(d / "vae.pt"), run_dir=str(d / "vae_run"), image_size=32,
+                    epochs=1, batch_size=32)
     c["pool"].update(path=str(d / "ds.npy"), n_objects=4)
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), buffer_size=BUFFER,
                     checkpoint_every=EVERY, n_envs=2, vec_env="dummy")

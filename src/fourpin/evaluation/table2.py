@@ -30,7 +30,8 @@ sequence as the ROS ``grasp_node``:
 Trial seeds are ``(seed, object, trial)``, so both methods see the same object poses and
 forces. Planning time is the mean wall time of step 4's timed call. The result prints
 beside the paper's rows; ``--json`` prints one JSON object with ``success_rate``,
-``success_rate_5n`` and ``planning_time_s`` (the contract), ``--out`` also writes it.
+``success_rate_5n`` and ``planning_time_s`` (the contract), ``--out`` also writes it and
+journals finished objects to ``<out>.partial.jsonl``: rerunning a killed command resumes.
 Units: m, rad, N, s.
 """
 
@@ -42,7 +43,7 @@ import os
 import platform
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -234,10 +235,55 @@ def _object_trials(poly: np.ndarray, index: int, trials: int, seed: int, force: 
     return [_RUNNER.trial(poly, index, k, seed, force, beyond) for k in range(trials)]
 
 
+def _trial_from_json(d: dict[str, Any]) -> Trial:
+    """A :class:`Trial` back from its ``asdict`` JSON."""
+    d = dict(d, held_beyond=tuple(d["held_beyond"]), drift=tuple(map(tuple, d["drift"])))
+    return Trial(**d)
+
+
+class Journal:
+    """Append-only JSON-lines record of finished objects, so a killed run can resume.
+
+    Line 1 is the run's settings; every later line ``{"object": i, "trials": [...]}``.
+    Reopening with other settings raises ValueError; each line is flushed when written.
+    """
+
+    def __init__(self, path: Path, settings: dict[str, Any]) -> None:
+        """Open ``path``, reading the objects a previous run with ``settings`` finished."""
+        self.path = path
+        self.done: dict[int, list[Trial]] = {}
+        if path.is_file() and path.stat().st_size:
+            lines = path.read_text().splitlines()
+            if json.loads(lines[0]) != settings:
+                raise ValueError(f"{path} holds a run with other settings "
+                                 f"({lines[0]}); delete it or change --out")
+            for line in lines[1:]:
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:   # a line cut short by the kill
+                    continue
+                self.done[int(rec["object"])] = [_trial_from_json(t) for t in rec["trials"]]
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(settings) + "\n")
+
+    def add(self, index: int, trials: list[Trial]) -> None:
+        """Record the trials of object ``index``."""
+        self.done[index] = trials
+        with self.path.open("a") as f:
+            f.write(json.dumps({"object": index, "trials": [asdict(t) for t in trials]})
+                    + "\n")
+
+
 def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
-        beyond: tuple[float, ...] = (), contour: str = "camera") -> dict[str, Any]:
-    """Run Table 2 for ``method``; return the JSON-able result (module docstring)."""
+        beyond: tuple[float, ...] = (), contour: str = "camera",
+        journal: Path | None = None) -> dict[str, Any]:
+    """Run Table 2 for ``method``; return the JSON-able result (module docstring).
+
+    With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
+    and a rerun with the same settings only runs the objects still missing.
+    """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if contour not in CONTOURS or (contour == "true" and method != "planner"):
@@ -256,32 +302,44 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         raise ValueError(f"workers must be positive, got {workers}")
     from fourpin.random_objects import test_set
 
+    settings = {"method": method, "trials": trials, "seed": seed, "force_n": force,
+                "beyond": list(beyond), "contour": contour, "policy": policy_path}
+    log = Journal(journal, settings) if journal is not None else None
+    done = {} if log is None else {i: t for i, t in log.done.items() if i < objects}
+    todo = [i for i in range(objects) if i not in done]
     polys = test_set(objects)
     t0 = time.monotonic()
-    bar = tqdm(total=objects * trials, desc=f"table2 {method}", unit="trial",
-               disable=not progress)
-    results: list[Trial] = []
-    if workers == 1:
+    bar = tqdm(total=objects * trials, initial=len(done) * trials, desc=f"table2 {method}",
+               unit="trial", disable=not progress)
+    results: dict[int, list[Trial]] = dict(done)
+
+    def finished(i: int, trials_i: list[Trial]) -> None:
+        results[i] = trials_i
+        if log is not None:
+            log.add(i, trials_i)
+        bar.update(len(trials_i))
+
+    if workers == 1 and todo:
         _init_worker(method, policy_path, contour)
         try:
-            for i in range(objects):
-                results += _object_trials(polys[i], i, trials, seed, force, beyond)
-                bar.update(trials)
+            for i in todo:
+                finished(i, _object_trials(polys[i], i, trials, seed, force, beyond))
         finally:
             _RUNNER.close()
-    else:
+    elif todo:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                  initializer=_init_worker,
                                  initargs=(method, policy_path, contour)) as pool:
-            futures = [pool.submit(_object_trials, polys[i], i, trials, seed, force, beyond)
-                       for i in range(objects)]
-            for f in futures:
-                results += f.result()
-                bar.update(trials)
+            futures = {pool.submit(_object_trials, polys[i], i, trials, seed, force, beyond): i
+                       for i in todo}
+            for f in as_completed(futures):
+                finished(futures[f], f.result())
     bar.close()
-    res = summarise(method, results, objects, trials, seed, force, workers,
+    flat = [t for i in sorted(results) for t in results[i]]
+    res = summarise(method, flat, objects, trials, seed, force, workers,
                     time.monotonic() - t0, beyond)
     res["contour"] = contour if method == "planner" else "camera"
+    res["resumed_objects"] = len(done)
     return res
 
 
@@ -338,12 +396,14 @@ def format_table(res: dict[str, Any]) -> str:
 
 
 def _cmd_table2(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else None
+    journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
-              args.policy, not args.no_progress, tuple(args.beyond), args.contour)
-    if args.out:
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
+              args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal)
+    if out is not None:
         out.write_text(json.dumps(res, indent=1))
+        if res["objects"] == 100:             # the full run is complete: no more resuming
+            journal.unlink()
     if args.json:
         print(json.dumps(res))
     else:
@@ -369,7 +429,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--contour", choices=CONTOURS, default="camera",
                    help="planner input: the camera's recovered contour (default) or the "
                         "true cross-section (diagnostic)")
-    p.add_argument("--out", help="also write the JSON object to this file")
+    p.add_argument("--out", help="also write the JSON object to this file; finished objects "
+                                 "go to FILE.partial.jsonl as they finish and a rerun of "
+                                 "the same command resumes from it")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_table2)

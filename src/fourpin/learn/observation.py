@@ -79,12 +79,14 @@ class Observer:
             raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
         cam = self.camera.resize((img.shape[1], img.shape[0]))
         w = self._object_weight(img)
-        vv, uu = np.nonzero(w)
-        hull = cv2.convexHull(np.stack([uu, vv], axis=1).astype(np.float32))[:, 0]
+        # the hull of the object's pixel centres = the hull of its outer boundary pixels
+        contours, _ = cv2.findContours((w > 0).astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        hull = cv2.convexHull(np.concatenate(contours)[:, 0].astype(np.float32))[:, 0]
         hull_v = cam.unproject(hull.astype(float))[:, :2]
         if not self.canonical:
             return Observation(self._resize(img), np.zeros(3), support_function(hull_v))
-        u, v, theta = self._moments(w, uu, vv)
+        u, v, theta = self._moments(w)
         m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
         m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
         side = img.shape[1]
@@ -105,7 +107,7 @@ class Observer:
 
     def _object_weight(self, img: np.ndarray) -> np.ndarray:
         """Per-pixel object weight in [0, 1] (0 on the table); ValueError if no object."""
-        grey = img.astype(np.float32).mean(axis=2)
+        grey = cv2.transform(img.astype(np.float32), np.full((1, 3), 1.0 / 3.0))  # mean
         w = np.clip((self._table_grey - grey) / (self._table_grey - self._obj_grey), 0.0, 1.0)
         w[w < 0.5] = 0.0  # table pixels (shading, noise) carry no weight
         if np.count_nonzero(w) < 4:
@@ -113,13 +115,16 @@ class Observer:
         return w
 
     @staticmethod
-    def _moments(w: np.ndarray, uu: np.ndarray, vv: np.ndarray) -> tuple[float, float, float]:
-        """Centroid (u, v) px and principal-axis angle (rad, {V} = image axes) of the object."""
+    def _moments(w: np.ndarray) -> tuple[float, float, float]:
+        """Centroid (u, v) px and principal-axis angle (rad, {V} = image axes) of the object,
+        the axis pointing where the third moment along it is >= 0."""
         mo = cv2.moments(w)
         u, v = mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]
         theta = 0.5 * np.arctan2(2 * mo["mu11"], mo["mu20"] - mo["mu02"])
-        along = (uu - u) * np.cos(theta) + (vv - v) * np.sin(theta)
-        if float(np.sum(w[vv, uu] * along**3)) < 0:
+        c, s = np.cos(theta), np.sin(theta)
+        skew = (c**3 * mo["mu30"] + 3 * c * c * s * mo["mu21"] + 3 * c * s * s * mo["mu12"]
+                + s**3 * mo["mu03"])
+        if skew < 0:
             theta += np.pi
         return float(u), float(v), float((theta + np.pi) % (2 * np.pi) - np.pi)
 

@@ -162,9 +162,9 @@ def train(cfg: dict[str, Any], progress: bool = True) -> dict[str, Any]:
     """Train the VAE of ``cfg['vae']`` on ``cfg['dataset']``; resumable per epoch.
 
     Each epoch ends with an atomic checkpoint (weights, optimizer, epoch, history) at
-    ``<vae.path>.ckpt``; rerunning continues from it. The final model goes to ``vae.path``
-    with its metadata (config, per-epoch losses, validation per-pixel MSE in [0, 1]^2
-    units, wall time). Returns that metadata.
+    ``<vae.run_dir>/<name of vae.path>.ckpt``; rerunning continues from it. The final
+    model goes to ``vae.path`` with its metadata (config, per-epoch losses, validation
+    per-pixel MSE in [0, 1]^2 units, wall time). Returns that metadata.
     """
     from fourpin.learn.dataset import Dataset, resolve
 
@@ -184,8 +184,8 @@ def train(cfg: dict[str, Any], progress: bool = True) -> dict[str, Any]:
     model = ConvVAE(vcfg)
     opt = torch.optim.Adam(model.parameters(), lr=float(v["lr"]))
     out = resolve(v["path"])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    ckpt = Path(str(out) + ".ckpt")
+    ckpt = resolve(v["run_dir"]) / (out.name + ".ckpt")
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
     state: dict[str, Any] = {"epoch": 0, "history": [], "wall_s": 0.0}
     if ckpt.is_file():
         blob = torch.load(ckpt, map_location="cpu", weights_only=False)
