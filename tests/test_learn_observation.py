@@ -88,3 +88,18 @@ def test_plain_observation_and_errors() -> None:
         Observer(32, canonical=True, camera=cam)(np.full_like(img, 230))
     with pytest.raises(ValueError, match="RGB uint8"):
         Observer(32, canonical=True, camera=cam)(img.astype(float))
+
+
+def test_sim_camera_gives_the_training_observation() -> None:
+    """The PyBullet camera (run time) and the reference rasteriser (training images) agree."""
+    from fourpin.learn.dataset import make_renderer
+
+    obs = Observer(64, canonical=True, crop=CROP)
+    model, sim = make_renderer("model"), make_renderer("pybullet")
+    rng = np.random.default_rng(4)
+    for poly in training_set(3):
+        pose = np.r_[rng.uniform(-0.02, 0.02, 2), rng.uniform(-np.pi, np.pi)]
+        a, b = obs(model(poly, pose)), obs(sim(poly, pose))
+        np.testing.assert_allclose(a.frame[:2], b.frame[:2], atol=2e-4)
+        assert abs(a.frame[2] - b.frame[2]) < 0.02
+        assert np.abs(a.image.astype(int) - b.image).mean() < 4.0
