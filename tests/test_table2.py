@@ -121,9 +121,13 @@ def test_journal_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
     journal = tmp_path / "t2.partial.jsonl"
     first = table2.run("planner", objects=1, trials=1, progress=False, journal=journal)
     again = table2.run("planner", objects=2, trials=1, progress=False, journal=journal)
-    assert again["resumed_objects"] == 1
+    assert again["resumed_trials"] == 1
     assert again["per_trial"][0] == first["per_trial"][0]   # object 0 read back, not rerun
     assert [t["object"] for t in again["per_trial"]] == [0, 1]
     assert len(journal.read_text().splitlines()) == 3       # settings + one line per object
+    more = table2.run("planner", objects=1, trials=2, progress=False, journal=journal)
+    assert more["resumed_trials"] == 1                      # only trial 1 of object 0 ran
+    assert [(t["object"], t["trial"]) for t in more["per_trial"]] == [(0, 0), (0, 1)]
+    assert more["per_trial"][0] == first["per_trial"][0]
     with pytest.raises(ValueError, match="other settings"):
-        table2.run("planner", objects=2, trials=2, progress=False, journal=journal)
+        table2.run("planner", objects=1, trials=1, seed=1, progress=False, journal=journal)

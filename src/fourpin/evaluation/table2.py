@@ -228,11 +228,11 @@ def _init_worker(method: str, policy_path: str | None, contour: str) -> None:
     _RUNNER = Runner(method, policy_path, contour)
 
 
-def _object_trials(poly: np.ndarray, index: int, trials: int, seed: int, force: float,
-                   beyond: tuple[float, ...]) -> list[Trial]:
-    """All trials of one object in this worker's runner."""
+def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: int,
+                   force: float, beyond: tuple[float, ...]) -> list[Trial]:
+    """Trials ``start`` .. ``trials - 1`` of one object in this worker's runner."""
     assert _RUNNER is not None
-    return [_RUNNER.trial(poly, index, k, seed, force, beyond) for k in range(trials)]
+    return [_RUNNER.trial(poly, index, k, seed, force, beyond) for k in range(start, trials)]
 
 
 def _trial_from_json(d: dict[str, Any]) -> Trial:
@@ -244,8 +244,9 @@ def _trial_from_json(d: dict[str, Any]) -> Trial:
 class Journal:
     """Append-only JSON-lines record of finished objects, so a killed run can resume.
 
-    Line 1 is the run's settings; every later line ``{"object": i, "trials": [...]}``.
-    Reopening with other settings raises ValueError; each line is flushed when written.
+    Line 1 is the run's settings (all but the object and trial counts); every later line
+    ``{"object": i, "trials": [...]}`` (a later line for the same object replaces an
+    earlier one). Reopening with other settings raises ValueError.
     """
 
     def __init__(self, path: Path, settings: dict[str, Any]) -> None:
@@ -282,7 +283,8 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     """Run Table 2 for ``method``; return the JSON-able result (module docstring).
 
     With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
-    and a rerun with the same settings only runs the objects still missing.
+    and a rerun with the same settings only runs the trials still missing (also when it
+    asks for more objects or trials than the run that wrote the journal).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -302,36 +304,38 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         raise ValueError(f"workers must be positive, got {workers}")
     from fourpin.random_objects import test_set
 
-    settings = {"method": method, "trials": trials, "seed": seed, "force_n": force,
-                "beyond": list(beyond), "contour": contour, "policy": policy_path}
+    settings = {"method": method, "seed": seed, "force_n": force, "beyond": list(beyond),
+                "contour": contour, "policy": policy_path}
     log = Journal(journal, settings) if journal is not None else None
-    done = {} if log is None else {i: t for i, t in log.done.items() if i < objects}
-    todo = [i for i in range(objects) if i not in done]
+    results = {} if log is None else {i: t[:trials] for i, t in log.done.items() if i < objects}
+    todo = [i for i in range(objects) if len(results.get(i, [])) < trials]
+    resumed = sum(len(t) for t in results.values())
     polys = test_set(objects)
     t0 = time.monotonic()
-    bar = tqdm(total=objects * trials, initial=len(done) * trials, desc=f"table2 {method}",
+    bar = tqdm(total=objects * trials, initial=resumed, desc=f"table2 {method}",
                unit="trial", disable=not progress)
-    results: dict[int, list[Trial]] = dict(done)
 
-    def finished(i: int, trials_i: list[Trial]) -> None:
-        results[i] = trials_i
+    def finished(i: int, new: list[Trial]) -> None:
+        results[i] = results.get(i, []) + new
         if log is not None:
-            log.add(i, trials_i)
-        bar.update(len(trials_i))
+            log.add(i, results[i])
+        bar.update(len(new))
+
+    def job(i: int) -> tuple[Any, ...]:
+        return polys[i], i, len(results.get(i, [])), trials, seed, force, beyond
 
     if workers == 1 and todo:
         _init_worker(method, policy_path, contour)
         try:
             for i in todo:
-                finished(i, _object_trials(polys[i], i, trials, seed, force, beyond))
+                finished(i, _object_trials(*job(i)))
         finally:
             _RUNNER.close()
     elif todo:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                  initializer=_init_worker,
                                  initargs=(method, policy_path, contour)) as pool:
-            futures = {pool.submit(_object_trials, polys[i], i, trials, seed, force, beyond): i
-                       for i in todo}
+            futures = {pool.submit(_object_trials, *job(i)): i for i in todo}
             for f in as_completed(futures):
                 finished(futures[f], f.result())
     bar.close()
@@ -339,7 +343,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     res = summarise(method, flat, objects, trials, seed, force, workers,
                     time.monotonic() - t0, beyond)
     res["contour"] = contour if method == "planner" else "camera"
-    res["resumed_objects"] = len(done)
+    res["resumed_trials"] = resumed
     return res
 
 
@@ -402,7 +406,7 @@ def _cmd_table2(args: argparse.Namespace) -> int:
               args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal)
     if out is not None:
         out.write_text(json.dumps(res, indent=1))
-        if res["objects"] == 100:             # the full run is complete: no more resuming
+        if res["objects"] == 100 and res["trials"] >= 5:  # the full table: no more resuming
             journal.unlink()
     if args.json:
         print(json.dumps(res))
