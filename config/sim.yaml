@@ -54,6 +54,7 @@ arm:
   position_gain: 0.3        # PyBullet POSITION_CONTROL positionGain (Kp, normalised)
   velocity_gain: 1.0
   max_joint_speed: 1.0      # rad/s used for planned motions (driver limit 3.1416 rad/s)
+  settle_tolerance: 0.001   # rad, a joint target counts as reached (grasp_node waits on it)
 
 gripper:
   # p1, p2 (palm gears) and r (belt) set the pins' x slides, stiff position axes; q (the

@@ -12,13 +12,13 @@ must still be serving afterwards.
 import math
 import os
 
+import numpy as np
+import pytest
+import rclpy
 from fourpin_gqs.processes import Processes
 from geometry_msgs.msg import Point32, Polygon
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-import numpy as np
-import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
@@ -124,7 +124,7 @@ def check_response(res):
     dist = np.asarray(res.distances, dtype=float)
     assert len(on) == 4 and dist.shape == (4,) and len(res.pins) == 4
     assert np.all(np.isfinite(dist)) and np.all(dist >= 0)
-    assert all(d == 0.0 for d, o in zip(dist, on) if o)
+    assert all(d == 0.0 for d, o in zip(dist, on, strict=True) if o)
     assert (res.reward <= 0) == (not all(on))
     if not all(on):
         assert res.reward == pytest.approx(-dist.sum(), abs=1e-12)
