@@ -169,13 +169,15 @@ def vae_figure(path: Path, cfg: dict[str, Any], n: int = 8) -> dict[str, Any]:
 
 
 def ppo_curve_figure(path: Path, cfg: dict[str, Any]) -> dict[str, Any]:
-    """The PPO learning curve from the run's ``progress.csv`` (or one shipped beside the policy)."""
+    """The PPO learning curve from ``<policy>_progress.csv`` shipped beside the policy (or
+    the run directory's ``progress.csv``)."""
     from fourpin.learn.dataset import resolve
     from fourpin.learn.train import plot_curve
 
     out = resolve(cfg["ppo"]["out"])
-    candidates = [resolve(cfg["ppo"]["run_dir"]) / "progress.csv",
-                  out.with_name(out.stem + "_progress.csv"), out.parent / "progress.csv"]
+    # the log shipped beside the policy first, then the (git-ignored) run directory's
+    candidates = [out.with_name(out.stem + "_progress.csv"),
+                  resolve(cfg["ppo"]["run_dir"]) / "progress.csv"]
     csv = next((c for c in candidates if c.is_file()), None)
     if csv is None:
         raise MissingInput("no PPO progress.csv at " + ", ".join(map(str, candidates))
