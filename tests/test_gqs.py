@@ -161,3 +161,12 @@ def test_cache_and_json(cube):
         cube.evaluate(np.array([0.03, 0.03, np.nan, 0.0]), pose)
     with pytest.raises(ValueError):
         GraspScorer(np.array([[0, 0], [1, 1], [0, 1], [1, 0.0]]) * 0.01)   # self-intersecting
+
+
+def test_clear_cache_recomputes_the_same_scores():
+    scorer = GraspScorer(shapes.get("cube"))
+    params, pose = _diamond_grasp(scorer)
+    before, region = scorer.evaluate(params, pose), scorer.region(0.03, 0.03, 0.0)
+    scorer.clear_cache()
+    assert scorer.region(0.03, 0.03, 0.0) is not region
+    assert scorer.evaluate(params, pose).reward == pytest.approx(before.reward, abs=1e-12)

@@ -88,6 +88,10 @@ class GraspScorer:
         self._cache: OrderedDict[tuple[int, int, int], _Entry] = OrderedDict()
 
     # -- caches -----------------------------------------------------------------------
+    def clear_cache(self) -> None:
+        """Drop the per-setting cache (regions, valleys); the silhouette is kept."""
+        self._cache.clear()
+
     def _entry(self, p1: float, p2: float, r: float) -> _Entry:
         """LRU entry of the setting (rounded to ``gqs_round``), computed on a miss."""
         key = tuple(int(round(v / self._round)) for v in (p1, p2, r))

@@ -129,7 +129,7 @@ class GraspEnv(gym.Env):
                       self.collision_penalty, self.gripper)
         # Every action is a new (p1, p2, r): the scorer's region cache (~3 MB an entry)
         # would only grow, so drop it after the step.
-        scorer._cache.clear()
+        scorer.clear_cache()
         info = {"form_closure": out.form_closure, "gqs": out.gqs, "collided": out.collided,
                 "object_id": oid, "index": self.index, "params": out.params.as_array(),
                 "pose": np.array(out.pose)}
