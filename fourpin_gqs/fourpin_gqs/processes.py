@@ -98,3 +98,44 @@ class Processes:
                 except subprocess.TimeoutExpired:
                     pass
         return {c.name: c.proc.poll() for c in self.children}
+
+
+class ClientGraph:
+    """A client node and its executor beside the node processes under test or control."""
+
+    def __init__(self, procs: Processes, node, executor, timeout: float = 60.0) -> None:
+        """Bundle the process set, the client node, its executor and the default call timeout."""
+        self.procs, self.node, self.executor = procs, node, executor
+        self.timeout = timeout
+        self._clients: dict[str, object] = {}
+
+    def call(self, srv_type, name: str, request, timeout: float | None = None):
+        """
+        Call service ``name`` and return its response.
+
+        Raises NodeDied when a node process exited, TimeoutError when the service is not
+        available or does not answer within ``timeout`` s (default: the graph's).
+        """
+        timeout = self.timeout if timeout is None else timeout
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        if not cli.wait_for_service(timeout_sec=timeout):
+            self.procs.check()
+            raise TimeoutError(f'{name} not available')
+        future = cli.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        self.procs.check()
+        if not future.done():
+            raise TimeoutError(f'{name} did not answer within {timeout} s')
+        return future.result()
+
+    def spin_until(self, done, timeout: float) -> bool:
+        """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.procs.check()
+            if done():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return bool(done())

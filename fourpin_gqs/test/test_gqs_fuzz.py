@@ -15,7 +15,7 @@ import os
 import numpy as np
 import pytest
 import rclpy
-from fourpin_gqs.processes import Processes
+from fourpin_gqs.processes import ClientGraph, Processes
 from geometry_msgs.msg import Point32, Polygon
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -31,22 +31,12 @@ FLOAT32_MAX = float(np.finfo(np.float32).max)
 SPEC = default_spec()
 
 
-class Client:
+class Client(ClientGraph):
     """The test's client node and executor, and the gqs_node process under test."""
-
-    def __init__(self, procs, node, executor):
-        """Bundle the process set, the client node and its executor."""
-        self.procs, self.node, self.executor = procs, node, executor
-        self.cli = node.create_client(EvaluateGrasp, '/gqs')
 
     def call(self, request, timeout=30.0):
         """Call /gqs; fail when the node died or did not answer within ``timeout`` s."""
-        assert self.cli.wait_for_service(timeout_sec=timeout), '/gqs not available'
-        future = self.cli.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        self.procs.check()
-        assert future.done(), f'/gqs did not answer within {timeout} s'
-        return future.result()
+        return super().call(EvaluateGrasp, '/gqs', request, timeout)
 
 
 @pytest.fixture(scope='module')

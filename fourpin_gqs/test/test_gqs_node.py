@@ -13,7 +13,7 @@ import pytest
 import rclpy
 import shapely
 from fourpin_gqs.conversions import polygon_to_msg
-from fourpin_gqs.processes import Processes
+from fourpin_gqs.processes import ClientGraph, Processes
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
@@ -22,27 +22,6 @@ from fourpin import polygon as fp_polygon
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 1) % 232
-
-
-class Graph:
-    """The test's client node, its executor and the node processes under test."""
-
-    def __init__(self, procs, node, executor):
-        """Bundle the processes, the client node and its executor."""
-        self.procs, self.node, self.executor = procs, node, executor
-        self._clients = {}
-
-    def call(self, srv_type, name, request, timeout=60.0):
-        """Call a service and return its response; fail the test after ``timeout`` s."""
-        cli = self._clients.get(name)
-        if cli is None:
-            cli = self._clients[name] = self.node.create_client(srv_type, name)
-        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
-        future = cli.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        self.procs.check()
-        assert future.done(), f'{name} did not answer within {timeout} s'
-        return future.result()
 
 
 @pytest.fixture(scope='module')
@@ -57,7 +36,7 @@ def graph(tmp_path_factory):
     executor.add_node(node)
     try:
         procs.start('fourpin_gqs', 'gqs_node')
-        yield Graph(procs, node, executor)
+        yield ClientGraph(procs, node, executor)
     finally:
         procs.stop()
         executor.shutdown()

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from fourpin_gqs.processes import Processes, executable
+from fourpin_gqs.processes import ClientGraph, Processes, executable
 from fourpin_policy.grasp_cell import format_table, object_list
 from fourpin_policy.grasp_node import top_down
 from rclpy.context import Context
@@ -34,38 +34,17 @@ DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 3) % 232
 SIM_ARGS = ['-p', 'real_time_factor:=4.0', '-p', 'camera_rate:=10.0']
 
 
-class Graph:
+class Graph(ClientGraph):
     """The test's client node, its executor and the node processes under test."""
 
     def __init__(self, procs, node, executor):
         """Bundle the processes, the client node and its executor; record grasp results."""
-        self.procs, self.node, self.executor = procs, node, executor
+        super().__init__(procs, node, executor, timeout=120.0)
         self.results, self.joints = [], []
         node.create_subscription(GraspResult, '/fourpin/grasp_result', self.results.append, 10)
         node.create_subscription(JointState, '/joint_states', self.joints.append, 10)
         self.trajectory = node.create_publisher(
             JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
-        self._clients = {}
-
-    def call(self, srv_type, name, request, timeout=120.0):
-        """Call a service and return its response; fail the test after ``timeout`` s."""
-        cli = self._clients.get(name)
-        if cli is None:
-            cli = self._clients[name] = self.node.create_client(srv_type, name)
-        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
-        future = cli.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        self.procs.check()
-        assert future.done(), f'{name} did not answer within {timeout} s'
-        return future.result()
-
-    def spin_until(self, done, timeout):
-        """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and not done():
-            self.procs.check()
-            self.executor.spin_once(timeout_sec=0.05)
-        return bool(done())
 
     def arm(self):
         """Latest UR5e joint positions (rad)."""

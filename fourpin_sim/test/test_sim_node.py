@@ -7,13 +7,12 @@ every wait is bounded and the node is always stopped.
 
 import math
 import os
-import time
 
 import numpy as np
 import pytest
 import rclpy
 from fourpin_gqs.conversions import msg_to_image, msg_to_polygon
-from fourpin_gqs.processes import Processes
+from fourpin_gqs.processes import ClientGraph, Processes
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
@@ -31,12 +30,12 @@ DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '100')) % 232
 CAMERA_RATE = 10.0  # Hz
 
 
-class Graph:
+class Graph(ClientGraph):
     """The test's node (subscriptions keep the latest messages) and the sim process."""
 
     def __init__(self, procs, node, executor):
         """Subscribe to the sim's outputs."""
-        self.procs, self.node, self.executor = procs, node, executor
+        super().__init__(procs, node, executor)
         self.images, self.infos, self.joints = [], [], []
         node.create_subscription(Image, '/camera/image_raw', self.images.append,
                                  qos_profile_sensor_data)
@@ -46,29 +45,6 @@ class Graph:
         self.trajectory = node.create_publisher(
             JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
         self.gripper = node.create_publisher(GripperCommand, '/fourpin_gripper/command', 10)
-        self._clients = {}
-
-    def spin_until(self, done, timeout):
-        """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.procs.check()
-            if done():
-                return True
-            self.executor.spin_once(timeout_sec=0.05)
-        return bool(done())
-
-    def call(self, srv_type, name, request, timeout=60.0):
-        """Call a service and return its response; fail the test after ``timeout`` s."""
-        cli = self._clients.get(name)
-        if cli is None:
-            cli = self._clients[name] = self.node.create_client(srv_type, name)
-        assert cli.wait_for_service(timeout_sec=timeout), f'{name} not available'
-        future = cli.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        self.procs.check()
-        assert future.done(), f'{name} did not answer within {timeout} s'
-        return future.result()
 
     def joint_positions(self, names):
         """Latest positions of the named joints."""
