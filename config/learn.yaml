@@ -76,6 +76,13 @@ ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 
   vec_env: subproc              # dummy | subproc (measured: subproc 1.4x faster here)
   checkpoint_every: 4096        # episodes between atomic checkpoints
   run_dir: runs/policy          # checkpoint, TensorBoard logs, progress.csv
+  # early stopping (fourpin.learn.validation): every checkpoint is scored on validation
+  # views (training_set(pool + objects)[pool:]: unseen in training, not the test set);
+  # the best becomes `out`
+  validation:
+    objects: 100
+    poses_per_object: 2
+    seed: 7
   out: models/policy.zip
   threads: 1
   seed: 3

@@ -6,7 +6,15 @@ physics:
   # s; 500 Hz. At 250 Hz the solver lets a 27 g object squeezed by 2 x 20 N between 3 mm
   # pins creep out of its planned valley (measured: star, cube, X escape with no push)
   time_step: 0.002
-  solver_iterations: 50     # PGS iterations (PyBullet default)
+  # PGS iterations and friction model, measured on the Table 1 rig (near-zero friction,
+  # 1-5 N): 50 iterations + friction cone hold all 8 shapes at 9.4x real time; with the
+  # pyramid (two orthogonal friction directions per contact, Bullet's classic model; the
+  # cone costs 1.5x per iteration for a friction bound that differs at most by sqrt(2)
+  # along the diagonals, and not at all with near-zero friction) 40 iterations hold the
+  # star 20/20 at ~22x, while 30 let its tip, wedged between two pins 10 mm apart,
+  # blow out of the grasp (15/20)
+  solver_iterations: 40
+  cone_friction: false
   gravity: -9.81            # m/s^2 along z_W
   # contact error reduction: 0.2 (Bullet default) lets a frictionless star tip wedge
   # 9 mm between two pins under the 20 N squeeze (measured); 0.5 holds the geometry

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from stable_baselines3 import PPO
 
 from fourpin import config
 from fourpin.learn import dataset, train, vae
@@ -25,7 +26,8 @@ def cfg(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
                     batch_size=16)
     c["pool"].update(path=str(d / "ds.npy"), n_objects=4)  # the env samples the dataset
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), checkpoint_every=512,
-                    n_envs=2, vec_env="dummy")
+                    n_envs=2, vec_env="dummy",
+                    validation={"objects": 3, "poses_per_object": 1, "seed": 0})
     dataset.generate(c, progress=False)
     vae.train(c, progress=False)
     return c
@@ -61,6 +63,27 @@ def test_short_training_beats_random_and_resumes(cfg: dict[str, Any]) -> None:
     write_sidecar(cfg["ppo"]["out"], cfg)
     ours, rand = _mean_rewards(cfg, GraspPolicy.load(cfg["ppo"]["out"], cfg))
     assert ours > rand
+
+
+def test_validation_keeps_the_best_checkpoint(cfg: dict[str, Any]) -> None:
+    run = Path(cfg["ppo"]["run_dir"])
+    if not (run / "checkpoint.zip").is_file():
+        train.train(cfg, total_episodes=1024, progress=False)
+    with (run / "validation.csv").open() as f:
+        rows = [(int(r["episodes"]), float(r["success"])) for r in csv.DictReader(f)]
+    # the fresh run's start (episode 0) and every checkpoint were scored
+    assert rows[0][0] == 0 and {512, 1024} <= {e for e, _ in rows}
+    best = json.loads((run / "best.json").read_text())
+    assert best["views"] == 3
+    top = max(s for _, s in rows)
+    assert best["success"] == pytest.approx(top)
+    assert best["episodes"] == next(e for e, s in rows if s == top)  # the first best
+    # `out` is the best checkpoint, which scores what it was recorded with
+    from fourpin.learn.validation import Validator
+
+    encoder = vae.Encoder(vae.load(cfg["vae"]["path"])[0])
+    model = PPO.load(cfg["ppo"]["out"], device="cpu")
+    assert Validator(cfg, encoder).success(model.policy) == pytest.approx(best["success"])
 
 
 def test_rerun_after_completion_trains_nothing(cfg: dict[str, Any]) -> None:

@@ -131,3 +131,15 @@ def test_journal_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
     assert more["per_trial"][0] == first["per_trial"][0]
     with pytest.raises(ValueError, match="other settings"):
         table2.run("planner", objects=1, trials=1, seed=1, progress=False, journal=journal)
+
+
+def test_fingerprint_follows_the_policy_weights(tmp_path: Path) -> None:
+    from fourpin.learn.dataset import resolve
+
+    shipped = resolve("models/policy.zip")
+    copy = tmp_path / "policy.zip"
+    copy.write_bytes(shipped.read_bytes())
+    assert table2.fingerprint("policy", str(copy)) == table2.fingerprint("policy")
+    copy.write_bytes(shipped.read_bytes() + b"retrained")
+    assert table2.fingerprint("policy", str(copy)) != table2.fingerprint("policy")
+    assert table2.fingerprint("planner") != table2.fingerprint("policy")

@@ -37,6 +37,7 @@ def cfg_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     c["pool"].update(path=str(d / "ds.npy"), n_objects=4)
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), buffer_size=BUFFER,
                     checkpoint_every=EVERY, n_envs=2, vec_env="dummy")
+    c["ppo"].pop("validation")  # early stopping is tested in test_learn_train.py
     dataset.generate(c, progress=False)
     vae.train(c, progress=False)
     path = d / "learn.yaml"

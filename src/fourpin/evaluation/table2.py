@@ -241,6 +241,25 @@ def _trial_from_json(d: dict[str, Any]) -> Trial:
     return Trial(**d)
 
 
+def fingerprint(method: str, policy_path: str | None = None) -> str:
+    """Short SHA-256 of what the trials' outcomes depend on besides the arguments: the sim
+    and gripper configs and, for the policy, its weights, so a journal never mixes
+    trials of a retrained policy or of other physics."""
+    import hashlib
+
+    from fourpin import config
+
+    h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper")],
+                                  sort_keys=True).encode())
+    if method == "policy":
+        from fourpin.learn.dataset import resolve
+
+        path = resolve(policy_path or config.load("learn")["ppo"]["out"])
+        if path.is_file():
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
 class Journal:
     """Append-only JSON-lines record of finished objects, so a killed run can resume.
 
@@ -305,7 +324,8 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     from fourpin.random_objects import test_set
 
     settings = {"method": method, "seed": seed, "force_n": force, "beyond": list(beyond),
-                "contour": contour, "policy": policy_path}
+                "contour": contour, "policy": policy_path,
+                "fingerprint": fingerprint(method, policy_path)}
     log = Journal(journal, settings) if journal is not None else None
     results = {} if log is None else {i: t[:trials] for i, t in log.done.items() if i < objects}
     todo = [i for i in range(objects) if len(results.get(i, [])) < trials]

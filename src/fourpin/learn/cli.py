@@ -66,8 +66,10 @@ def _train_policy(args: argparse.Namespace) -> int:
     run_dir = resolve(cfg["ppo"]["run_dir"])
     png = out.with_name(out.stem + "_curve.png")
     plot_curve(run_dir / "progress.csv", png)
+    best = run_dir / "best.json"
     print(json.dumps({"path": str(out), "episodes": int(model.num_timesteps),
-                      "wall_s": float(getattr(model, "wall_s", 0.0)), "curve": str(png)}))
+                      "wall_s": float(getattr(model, "wall_s", 0.0)), "curve": str(png),
+                      "best": json.loads(best.read_text()) if best.is_file() else None}))
     return 0
 
 

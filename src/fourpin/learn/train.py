@@ -6,6 +6,11 @@ both replaced atomically every ``checkpoint_every`` episodes, TensorBoard logs u
 ``tb/`` and ``progress.csv`` (one row per rollout, appended). Rerunning :func:`train`
 continues from the checkpoint (Algorithm 1, lines 3-7), so a kill -9 loses at most one
 checkpoint interval. The finished policy is copied to ``ppo.out``.
+
+With ``ppo.validation`` (:mod:`fourpin.learn.validation`) every checkpoint is also scored
+on validation views (``validation.csv``: episodes, success) and the best one so far is
+kept as ``best.zip`` / ``best.json`` (atomically); the start of a fresh run is scored too.
+``ppo.out`` is then the best checkpoint (early stopping), not the last.
 """
 
 from __future__ import annotations
@@ -83,10 +88,11 @@ class TrainCallback(BaseCallback):
     """tqdm bar, per-rollout CSV/TensorBoard statistics and periodic atomic checkpoints."""
 
     def __init__(self, run_dir: Path, total: int, every: int, wall_s: float,
-                 progress: bool = True) -> None:
+                 progress: bool = True, validator: Any = None) -> None:
         super().__init__()
         self.run_dir, self.total, self.every = run_dir, total, every
         self.wall0, self.progress = wall_s, progress
+        self.validator = validator
         self.rewards: list[float] = []
         self.closure: list[bool] = []
         self.collided: list[bool] = []
@@ -94,6 +100,8 @@ class TrainCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self.t0 = time.monotonic()
         self.last_save = self.num_timesteps
+        if self.validator is not None and not (self.run_dir / "best.json").is_file():
+            self.validate()  # the starting point (the prior) is a candidate too
         self.bar = tqdm(total=self.total, initial=self.num_timesteps, desc="ppo",
                         unit="ep", disable=not self.progress)
 
@@ -137,6 +145,28 @@ class TrainCallback(BaseCallback):
         self.model.wall_s = self.wall_s()  # type: ignore[attr-defined]
         _atomic_save(self.model, self.run_dir)
         self.last_save = self.num_timesteps
+        if self.validator is not None:
+            self.validate()
+
+    def validate(self) -> float:
+        """Score the current policy on the validation views; keep it if it is the best."""
+        success = self.validator.success(self.model.policy)
+        path = self.run_dir / "validation.csv"
+        new = not path.is_file()
+        with path.open("a") as f:
+            f.write(("episodes,success\n" if new else "")
+                    + f"{self.num_timesteps},{success:.6f}\n")
+        self.logger.record("grasp/validation_success", success)
+        best = self.run_dir / "best.json"
+        if not best.is_file() or success > json.loads(best.read_text())["success"]:
+            tmp = self.run_dir / "best.tmp.zip"
+            self.model.save(tmp)
+            os.replace(tmp, self.run_dir / "best.zip")
+            tmp_json = self.run_dir / "best.tmp.json"
+            tmp_json.write_text(json.dumps({"episodes": int(self.num_timesteps),
+                                            "success": success, "views": len(self.validator)}))
+            os.replace(tmp_json, best)
+        return success
 
     def _on_training_end(self) -> None:
         self.bar.close()
@@ -193,7 +223,13 @@ def train(cfg: dict[str, Any], total_episodes: int | None = None,
     else:
         model = build_model(cfg, env, run_dir)
     wall = float(getattr(model, "wall_s", 0.0))
-    cb = TrainCallback(run_dir, total, int(p["checkpoint_every"]), wall, progress)
+    validator = None
+    if p.get("validation"):
+        from fourpin.learn import vae
+        from fourpin.learn.validation import Validator
+
+        validator = Validator(cfg, vae.Encoder(vae.load(resolve(cfg["vae"]["path"]))[0]))
+    cb = TrainCallback(run_dir, total, int(p["checkpoint_every"]), wall, progress, validator)
     remaining = total - int(model.num_timesteps)
     if remaining > 0:
         model.learn(remaining, callback=cb, reset_num_timesteps=False, tb_log_name="ppo")
@@ -201,7 +237,9 @@ def train(cfg: dict[str, Any], total_episodes: int | None = None,
     env.close()
     out = resolve(p["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(ckpt, Path(str(out) + ".tmp"))
+    best = run_dir / "best.zip"
+    shutil.copyfile(best if validator is not None and best.is_file() else ckpt,
+                    Path(str(out) + ".tmp"))
     os.replace(Path(str(out) + ".tmp"), out)
     return model
 

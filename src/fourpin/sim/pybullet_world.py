@@ -36,7 +36,8 @@ class World:
         pb.setPhysicsEngineParameter(
             fixedTimeStep=self.time_step, numSolverIterations=int(phys["solver_iterations"]),
             erp=float(phys["contact_erp"]), contactERP=float(phys["contact_erp"]),
-            frictionERP=float(phys["contact_erp"]), enableConeFriction=1,
+            frictionERP=float(phys["contact_erp"]),
+            enableConeFriction=int(bool(phys["cone_friction"])),
             deterministicOverlappingPairs=1, physicsClientId=self.client)
         self.set_gravity(float(phys["gravity"]) if gravity else 0.0)
         self.time = 0.0

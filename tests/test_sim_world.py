@@ -1,0 +1,23 @@
+"""The physics wrapper applies config/sim.yaml (the one definition of the solver settings)."""
+
+from __future__ import annotations
+
+import copy
+
+import pybullet as pb
+import pytest
+
+from fourpin import config
+from fourpin.sim.pybullet_world import World
+
+
+@pytest.mark.parametrize("iterations", [None, 7])
+def test_world_applies_time_step_and_solver_iterations(iterations):
+    cfg = copy.deepcopy(config.load("sim"))
+    if iterations is not None:
+        cfg["physics"].update(solver_iterations=iterations, time_step=0.004)
+    with World(sim_config=cfg) as w:
+        got = pb.getPhysicsEngineParameters(physicsClientId=w.client)
+        assert got["fixedTimeStep"] == pytest.approx(cfg["physics"]["time_step"])
+        assert got["numSolverIterations"] == cfg["physics"]["solver_iterations"]
+        assert w.steps_for(1.0) == round(1.0 / cfg["physics"]["time_step"])
