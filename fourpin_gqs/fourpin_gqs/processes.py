@@ -12,10 +12,14 @@ import os
 import signal
 import subprocess
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import rclpy
 from ament_index_python.packages import get_package_prefix
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 
 
 class NodeDied(RuntimeError):
@@ -108,6 +112,32 @@ class ClientGraph:
         self.procs, self.node, self.executor = procs, node, executor
         self.timeout = timeout
         self._clients: dict[str, object] = {}
+
+    @classmethod
+    @contextmanager
+    def private(cls, log_dir: Path, domain: int, name: str):
+        """
+        Yield ``cls(procs, node, executor)`` on DDS domain ``domain``, loopback only.
+
+        The client node ``name`` runs in its own rclpy context; node processes started
+        through ``graph.procs`` get the same domain. On exit, whatever happened, the
+        processes are stopped and the context is shut down.
+        """
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        procs = Processes(log_dir, env)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=domain)
+        node = rclpy.create_node(name, context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        try:
+            yield cls(procs, node, executor)
+        finally:
+            procs.stop()
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
 
     def call(self, srv_type, name: str, request, timeout: float | None = None):
         """

@@ -14,13 +14,10 @@ import os
 
 import numpy as np
 import pytest
-import rclpy
-from fourpin_gqs.processes import ClientGraph, Processes
+from fourpin_gqs.processes import ClientGraph
 from geometry_msgs.msg import Point32, Polygon
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 
 from fourpin import shapes
 from fourpin.gripper import default_spec
@@ -42,22 +39,9 @@ class Client(ClientGraph):
 @pytest.fixture(scope='module')
 def client(tmp_path_factory):
     """Run gqs_node for this module; always stop it."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    procs = Processes(tmp_path_factory.mktemp('gqs_fuzz'), env)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = rclpy.create_node('test_gqs_fuzz', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    try:
-        procs.start('fourpin_gqs', 'gqs_node')
-        yield Client(procs, node, executor)
-    finally:
-        procs.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with Client.private(tmp_path_factory.mktemp('gqs_fuzz'), DOMAIN, 'test_gqs_fuzz') as g:
+        g.procs.start('fourpin_gqs', 'gqs_node')
+        yield g
 
 
 def in_range(name):

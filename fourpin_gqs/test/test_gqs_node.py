@@ -10,12 +10,9 @@ import os
 
 import numpy as np
 import pytest
-import rclpy
 import shapely
 from fourpin_gqs.conversions import polygon_to_msg
-from fourpin_gqs.processes import ClientGraph, Processes
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from fourpin_gqs.processes import ClientGraph
 
 from fourpin import gripper, shapes
 from fourpin import polygon as fp_polygon
@@ -27,21 +24,9 @@ DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 1) % 232
 @pytest.fixture(scope='module')
 def graph(tmp_path_factory):
     """Run gqs_node for the module's tests; stop it afterwards whatever happened."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    procs = Processes(tmp_path_factory.mktemp('gqs_node'), env)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = rclpy.create_node('test_gqs_node', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    try:
-        procs.start('fourpin_gqs', 'gqs_node')
-        yield ClientGraph(procs, node, executor)
-    finally:
-        procs.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with ClientGraph.private(tmp_path_factory.mktemp('gqs_node'), DOMAIN, 'test_gqs_node') as g:
+        g.procs.start('fourpin_gqs', 'gqs_node')
+        yield g
 
 
 def evaluate(graph, grasp, **fields):

@@ -15,12 +15,9 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from fourpin_gqs.processes import ClientGraph, Processes, executable
+from fourpin_gqs.processes import ClientGraph, executable
 from fourpin_policy.grasp_cell import format_table, object_list
 from fourpin_policy.grasp_node import top_down
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -55,23 +52,11 @@ class Graph(ClientGraph):
 @pytest.fixture(scope='module')
 def graph(tmp_path_factory):
     """Run the three nodes for the module's tests; stop them afterwards whatever happened."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    procs = Processes(tmp_path_factory.mktemp('cell'), env)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = rclpy.create_node('test_grasp_node', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    try:
-        procs.start('fourpin_sim', 'sim_node', SIM_ARGS)
-        procs.start('fourpin_gqs', 'gqs_node')
-        procs.start('fourpin_policy', 'grasp_node', ['-p', 'method:=planner'])
-        yield Graph(procs, node, executor)
-    finally:
-        procs.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with Graph.private(tmp_path_factory.mktemp('cell'), DOMAIN, 'test_grasp_node') as g:
+        g.procs.start('fourpin_sim', 'sim_node', SIM_ARGS)
+        g.procs.start('fourpin_gqs', 'gqs_node')
+        g.procs.start('fourpin_policy', 'grasp_node', ['-p', 'method:=planner'])
+        yield g
 
 
 def _view_joints(x, y, seed):

@@ -10,11 +10,8 @@ import os
 
 import numpy as np
 import pytest
-import rclpy
 from fourpin_gqs.conversions import msg_to_image, msg_to_polygon
-from fourpin_gqs.processes import ClientGraph, Processes
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from fourpin_gqs.processes import ClientGraph
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -56,26 +53,13 @@ class Graph(ClientGraph):
 @pytest.fixture(scope='module')
 def graph(tmp_path_factory):
     """Run sim_node for the module's tests; stop it afterwards whatever happened."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    procs = Processes(tmp_path_factory.mktemp('sim_node'), env)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = rclpy.create_node('test_sim_node', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    try:
-        procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={CAMERA_RATE}'])
-        g = Graph(procs, node, executor)
+    with Graph.private(tmp_path_factory.mktemp('sim_node'), DOMAIN, 'test_sim_node') as g:
+        g.procs.start('fourpin_sim', 'sim_node', ['-p', f'camera_rate:={CAMERA_RATE}'])
         assert g.spin_until(lambda: g.joints and g.images, 90.0), 'sim_node published nothing'
         assert g.spin_until(lambda: g.trajectory.get_subscription_count() > 0
                             and g.gripper.get_subscription_count() > 0, 30.0), \
             'sim_node does not subscribe to the arm and gripper commands'
         yield g
-    finally:
-        procs.stop()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
 
 
 def test_camera_image_shape_and_rate(graph):
