@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 import yaml
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 _BUILD = "fourpin_msgs not built: run `make setup; . ./env.sh`"
@@ -76,6 +76,7 @@ def test_parse_yaml_needs_a_mapping() -> None:
     text=st.text(max_size=20),
     flag=st.booleans(),
 )
+@example(values=[0.0] * 4, text="a\x85b\u2028c\u2029", flag=False)  # YAML line breaks
 def test_yaml_round_trip(values: list[float], text: str, flag: bool) -> None:
     """A message printed by to_yaml and read back by set_fields is the same message."""
     result = msg.GraspResult(object_name=text, held=flag, disturbance_n=values[0])

@@ -176,11 +176,29 @@ def _field_plain(value: Any, kind: Any, truncate_length: int | None, no_arr: boo
     return to_plain(value, truncate_length, no_arr, no_str)
 
 
+class _Dumper(yaml.Dumper):
+    """yaml.Dumper that keeps YAML's Unicode line breaks inside strings.
+
+    With ``allow_unicode`` PyYAML writes NEL, LS and PS raw into a quoted scalar, where a
+    YAML reader folds them into spaces (found by the round-trip test); double quotes
+    make the emitter escape them (``\\N``, ``\\L``, ``\\P``).
+    """
+
+
+def _represent_str(dumper: yaml.Dumper, s: str) -> yaml.ScalarNode:
+    style = '"' if any(c in s for c in "\x85\u2028\u2029") else None
+    return dumper.represent_scalar("tag:yaml.org,2002:str", s, style=style)
+
+
+_Dumper.add_representer(str, _represent_str)
+
+
 def to_yaml(value: Any, truncate_length: int | None = None, no_arr: bool = False,
             no_str: bool = False, flow_style: bool = False) -> str:
     """YAML text of a message (or field value) as ``ros2 topic echo`` prints it."""
     plain = to_plain(value, truncate_length, no_arr, no_str)
     if not isinstance(plain, (dict, list)):
         return f"{plain}\n"
-    return yaml.dump(plain, allow_unicode=True, width=2**31 - 1, sort_keys=False,
+    return yaml.dump(plain, Dumper=_Dumper, allow_unicode=True, width=2**31 - 1,
+                     sort_keys=False,
                      default_flow_style=flow_style)
