@@ -38,6 +38,7 @@ Units: m, rad, N, s.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -245,8 +246,6 @@ def fingerprint(method: str, policy_path: str | None = None) -> str:
     """Short SHA-256 of what the trials' outcomes depend on besides the arguments: the sim
     and gripper configs and, for the policy, its weights, so a journal never mixes
     trials of a retrained policy or of other physics."""
-    import hashlib
-
     from fourpin import config
 
     h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper")],
