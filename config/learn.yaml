@@ -21,6 +21,8 @@ dataset:
 # roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
 # The PPO env's pool (same camera and observation as the dataset): more objects than the
 # VAE needed, so that the policy cannot memorise shapes. `fourpin dataset --pool`.
+# (Pools of 40,000 and 160,000 objects: higher analytic success, but lower success in
+# the sim for the one run through it; docs/learning.md, "How many training objects".)
 pool:
   path: data/pool_64.npy
   n_images: 30000
@@ -77,7 +79,7 @@ ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 
   checkpoint_every: 4096        # episodes between atomic checkpoints
   run_dir: runs/policy          # checkpoint, TensorBoard logs, progress.csv
   # early stopping (fourpin.learn.validation): every checkpoint is scored on validation
-  # views (training_set(pool + objects)[pool:]: unseen in training, not the test set);
+  # views (training_set(objects, skip=pool): unseen in training, not the test set);
   # the best becomes `out`
   validation:
     objects: 100

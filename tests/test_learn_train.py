@@ -104,3 +104,29 @@ def test_parallel_envs_hold_disjoint_objects(cfg: dict[str, Any]) -> None:
     assert sum(len(p) for p in parts) == cfg["dataset"]["n_images"]
     with pytest.raises(ValueError, match="part"):
         Pool.from_dataset(cfg["dataset"]["path"], 4, (2, 2))
+
+
+def test_compare_policies_scores_each_policy_and_the_prior(
+        cfg: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import yaml
+
+    from fourpin import cli
+    from fourpin.learn.validation import Validator
+
+    out = Path(cfg["ppo"]["out"])
+    if not out.is_file():
+        train.train(cfg, total_episodes=512, progress=False)
+    write_sidecar(out, cfg)
+    cfg_file = tmp_path / "learn.yaml"
+    cfg_file.write_text(yaml.safe_dump(cfg))
+    argv = ["compare-policies", "--config", str(cfg_file), str(out), "--objects", "3",
+            "--skip", "10", "--seed", "5"]
+    assert cli.main(argv) == 0
+    res = json.loads(capsys.readouterr().out)["success_rate"]
+    # the views are objects 10..12 of the training set, one seeded view pose each
+    val = Validator(cfg, GraspPolicy.load(out, cfg).encoder, 3, 1, 10, 5)
+    assert len(val) == 3
+    assert res[str(out)] == pytest.approx(val.success(PPO.load(out).policy))
+    assert res["prior"] == pytest.approx(val.success_of(np.zeros((3, 6))))
+    with pytest.raises(ValueError, match="one"):
+        val.success_of(np.zeros((2, 6)))

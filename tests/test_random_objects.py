@@ -53,6 +53,10 @@ def test_training_and_test_sets_disjoint_and_prefix_stable():
         s = shapely.Polygon(v)
         assert all(s.symmetric_difference(t).area > 1e-5 for t in tp)
     np.testing.assert_array_equal(R.training_set(5)[4], train[4])
+    for a, b in zip(R.training_set(4, skip=26), train[26:], strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="skip"):
+        R.training_set(3, skip=-1)
     train[0][:] = 0.0  # a returned list is the caller's copy
     assert P.area(R.training_set(1)[0]) > 0
 

@@ -57,31 +57,35 @@ def generate(seed: int, family: str | None = None) -> np.ndarray:
                      f"last error: {errors[-1]}")
 
 
-def training_set(n: int = 1000) -> list[np.ndarray]:
-    """The first ``n`` training objects: ``generate(training_seed_start + i)``, i < n."""
-    return [p.copy() for p in _set(int(_cfg()["training_seed_start"]), n)]
+def training_set(n: int = 1000, skip: int = 0) -> list[np.ndarray]:
+    """``n`` training objects after the first ``skip``: ``generate(training_seed_start + i)``,
+    skip <= i < skip + n (``skip`` spares generating objects that are not wanted)."""
+    if skip < 0:
+        raise ValueError(f"skip must be non-negative, got {skip}")
+    return [p.copy() for p in _set(int(_cfg()["training_seed_start"]), n, skip)]
 
 
 def test_set(n: int = 100) -> list[np.ndarray]:
     """The first ``n`` held-out test objects: ``generate(test_seed_start + i)``, i < n."""
-    return [p.copy() for p in _set(int(_cfg()["test_seed_start"]), n)]
+    return [p.copy() for p in _set(int(_cfg()["test_seed_start"]), n, 0)]
 
 
 test_set.__test__ = False  # not a pytest test despite its name
 
 
 @functools.cache
-def _set(start: int, n: int) -> tuple[np.ndarray, ...]:
-    """Cached object set; raises ValueError if the seed ranges could overlap."""
+def _set(start: int, n: int, skip: int) -> tuple[np.ndarray, ...]:
+    """Cached objects skip..skip+n-1 of the set from seed ``start``; raises ValueError if
+    the seed ranges could overlap."""
     cfg = _cfg()
     a, b = int(cfg["training_seed_start"]), int(cfg["test_seed_start"])
     if n < 0:
         raise ValueError(f"object count must be non-negative, got {n}")
     other = b if start == a else a
-    if start <= other < start + n:
-        raise ValueError(f"{n} objects from seed {start} would reach the other set's seeds "
-                         f"(from {other}); see random: in config/objects.yaml")
-    return tuple(generate(start + i) for i in range(n))
+    if start <= other < start + skip + n:
+        raise ValueError(f"{skip + n} objects from seed {start} would reach the other set's "
+                         f"seeds (from {other}); see random: in config/objects.yaml")
+    return tuple(generate(start + skip + i) for i in range(n))
 
 
 def _cfg() -> dict[str, Any]:

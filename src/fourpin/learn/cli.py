@@ -1,4 +1,4 @@
-"""``fourpin dataset | train-vae | train-policy | evaluate-policy`` sub-commands."""
+"""``fourpin dataset | train-vae | train-policy | evaluate-policy | compare-policies``."""
 
 from __future__ import annotations
 
@@ -85,6 +85,27 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare_policies(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from fourpin.learn.policy import GraspPolicy
+    from fourpin.learn.validation import Validator
+
+    cfg = load_config(args.config)
+    policies = {p: GraspPolicy.load(p, cfg) for p in args.policies}
+    vaes = {json.loads(Path(p).with_suffix(".json").read_text())["vae"] for p in policies}
+    if len(vaes) != 1:
+        raise ValueError(f"compare-policies needs policies of one VAE, got {sorted(vaes)}")
+    t0 = time.monotonic()
+    val = Validator(cfg, next(iter(policies.values())).encoder, args.objects, 1, args.skip,
+                    args.seed)
+    res: dict[str, Any] = {p: val.success(g.model.policy) for p, g in policies.items()}
+    res["prior"] = val.success_of(np.zeros((len(val), 6)))
+    print(json.dumps({"objects": args.objects, "skip": args.skip, "seed": args.seed,
+                      "success_rate": res, "wall_s": time.monotonic() - t0}))
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add the learning sub-commands to the ``fourpin`` argument parser."""
     def common(p: argparse.ArgumentParser) -> None:
@@ -118,3 +139,14 @@ def register(subparsers: Any) -> None:
                    help="also run the synthetic planner on the objects (its success, time)")
     p.add_argument("--json", action="store_true", help="print one JSON object only")
     p.set_defaults(func=_evaluate_policy)
+
+    p = subparsers.add_parser(
+        "compare-policies", help="analytic success of policies (and the action prior) on "
+        "unseen training-distribution objects, one view each (model selection; JSON)")
+    common(p)
+    p.add_argument("policies", nargs="+", help="policy zips (each with its .json sidecar)")
+    p.add_argument("--objects", type=int, default=1000, help="objects (default 1000)")
+    p.add_argument("--skip", type=int, default=300000,
+                   help="training objects skipped, beyond every pool (default 300000)")
+    p.add_argument("--seed", type=int, default=11, help="view-pose seed (default 11)")
+    p.set_defaults(func=_compare_policies)

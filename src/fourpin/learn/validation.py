@@ -3,7 +3,7 @@
 PPO on the pool learns corrections that do not carry to new shapes (measured: a run's
 49,152-episode checkpoint closed 80 % of 100 unseen objects, its 98,304-episode end 76 %),
 so training keeps the checkpoint that closes most validation views. The objects are
-``random_objects.training_set(n_pool + n)[n_pool:]``: generated like the pool's, disjoint
+``random_objects.training_set(n, skip=n_pool)``: generated like the pool's, disjoint
 from it and from the held-out ``test_set``. Views are rendered and observed once, as the
 dataset's (config ``dataset``, ``view``); success is the analytic form closure of the
 policy's mean action (:func:`fourpin.learn.action.execute`, as the env's reward).
@@ -25,18 +25,23 @@ from fourpin.learn.vae import Encoder
 class Validator:
     """Fixed validation views; :meth:`success` scores a policy's mean actions on them."""
 
-    def __init__(self, cfg: dict[str, Any], encoder: Encoder) -> None:
+    def __init__(self, cfg: dict[str, Any], encoder: Encoder, objects: int | None = None,
+                 poses_per_object: int | None = None, skip: int | None = None,
+                 seed: int | None = None) -> None:
+        """Views of ``objects`` training objects after the first ``skip`` (defaults: config
+        ``ppo.validation`` and the pool's object count), ``poses_per_object`` each."""
         from fourpin.random_objects import training_set
 
         v = cfg["ppo"]["validation"]
-        n, k = int(v["objects"]), int(v["poses_per_object"])
+        n = int(v["objects"] if objects is None else objects)
+        k = int(v["poses_per_object"] if poses_per_object is None else poses_per_object)
         if n < 1 or k < 1:
             raise ValueError(f"validation needs objects >= 1 and poses_per_object >= 1, got "
                              f"{n}, {k}")
-        n_pool = int(cfg["pool"]["n_objects"])
-        self.polygons = training_set(n_pool + n)[n_pool:]
+        n_pool = int(cfg["pool"]["n_objects"] if skip is None else skip)
+        self.polygons = training_set(n, skip=n_pool)
         self.ids = np.repeat(np.arange(n), k)
-        rng = np.random.default_rng(int(v["seed"]))
+        rng = np.random.default_rng(int(v["seed"] if seed is None else seed))
         self.view_poses = sample_view_poses(self.polygons, self.ids, cfg["view"], rng)
         render, observe = make_renderer(cfg["dataset"]["renderer"]), make_observer(cfg)
         obs = [observe(render(self.polygons[i], p))
@@ -54,9 +59,18 @@ class Validator:
     def success(self, policy: Any) -> float:
         """Fraction of the views that the SB3 ``policy``'s mean action grasps in form
         closure (analytic execution)."""
+        actions = policy._predict(torch.as_tensor(self.latents), deterministic=True).numpy()
+        return self.success_of(actions)
+
+    def success_of(self, actions: np.ndarray) -> float:
+        """Fraction of the views that the normalised ``actions`` (one (6,) row per view, in
+        view order) grasp in form closure (analytic execution)."""
         from fourpin.gqs import GraspScorer
 
-        actions = policy._predict(torch.as_tensor(self.latents), deterministic=True).numpy()
+        actions = np.asarray(actions, dtype=float)
+        if actions.shape != (len(self), 6):
+            raise ValueError(f"need one (6,) action per view: ({len(self)}, 6), got "
+                             f"{actions.shape}")
         hits, scorer, current = 0, None, -1
         for i, a in enumerate(actions):
             j = int(self.ids[i])
