@@ -19,14 +19,14 @@ dataset:
 # Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
 # view_distance above the object) when the image is taken: the node centres the camera
 # roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
-# The PPO env's pool (same camera and observation as the dataset): more objects than the
-# VAE needed, so that the policy cannot memorise shapes. `fourpin dataset --pool`.
-# (Pools of 40,000 and 160,000 objects: higher analytic success, but lower success in
-# the sim for the one run through it; docs/learning.md, "How many training objects".)
+# The PPO env's pool (same camera and observation as the dataset), `fourpin dataset
+# --pool` (~8 min, 2 GB): one view each of as many objects as PPO has episodes, so nearly
+# every episode is a new shape and the policy cannot memorise shapes (pools of 5000 /
+# 40,000 / 160,000 objects: docs/learning.md, "How many training objects").
 pool:
-  path: data/pool_64.npy
-  n_images: 30000
-  n_objects: 5000               # random_objects.training_set(5000): disjoint from test_set
+  path: data/pool160k_64.npy
+  n_images: 160000
+  n_objects: 160000             # random_objects.training_set(160000): disjoint from test_set
   seed: 5
 
 view:
