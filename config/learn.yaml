@@ -16,9 +16,6 @@ dataset:
   image_size: 64
   seed: 1
 
-# Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
-# view_distance above the object) when the image is taken: the node centres the camera
-# roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
 # The PPO env's pool (same camera and observation as the dataset), `fourpin dataset
 # --pool` (~8 min, 2 GB): one view each of as many objects as PPO has episodes, so nearly
 # every episode is a new shape and the policy cannot memorise shapes (pools of 5000 /
@@ -29,6 +26,9 @@ pool:
   n_objects: 160000             # random_objects.training_set(160000): disjoint from test_set
   seed: 5
 
+# Object pose in the view frame {V} (the gripper frame at the pre-grasp view, camera.yaml
+# view_distance above the object) when the image is taken: the node centres the camera
+# roughly over the object, so the area centroid lies within +-xy_jitter of the axis.
 view:
   xy_jitter: 0.020              # m, uniform per axis
   gamma: [-3.141592653589793, 3.141592653589793]   # rad, uniform
