@@ -61,6 +61,11 @@ env:
     r_span: 0.5
     offset_span: 0.25
   collision_penalty: 0.05       # reward when a pin lands on the object's top face
+  # How an action is executed for its reward and for validation (fourpin.learn.action):
+  # physical = the close simulated on the fixed-gripper PyBullet rig (~0.06 s), Eq. 5 on
+  # the pose it reaches, success = all four pins touch; analytic = frictionless settle
+  # (agrees with the cell's close for only 70 % of perturbed policy grasps; the rig 87 %)
+  execution: physical
   max_scorers: 256              # GraspScorers kept per env (LRU; ~9 MB each)
 
 ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 defaults

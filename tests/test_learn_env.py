@@ -6,15 +6,18 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from fourpin import config
+from fourpin import config, shapes
 from fourpin import polygon as P
+from fourpin.gqs import GraspScorer
 from fourpin.gripper import pins_from_params
-from fourpin.learn.action import ActionMap, execute, object_in_grasp
+from fourpin.learn.action import ActionMap, Execution, execute, execute_physical, object_in_grasp
 from fourpin.learn.dataset import make_renderer, sample_view_poses
 from fourpin.learn.env import GraspEnv, LatentObservation, Pool
 from fourpin.learn.observation import Observer, compose, support_function
 from fourpin.learn.vae import ConvVAE, Encoder, VAEConfig
+from fourpin.planner import plan
 from fourpin.random_objects import training_set
+from fourpin.sim.disturbance import DisturbanceRig
 
 SIZE = 32
 
@@ -46,7 +49,7 @@ def test_check_env_image_and_latent(pool: Pool) -> None:
 
 
 def test_one_step_episode_reward_is_the_executed_grasp(pool: Pool) -> None:
-    env = GraspEnv(pool, config.load("learn")["env"])
+    env = GraspEnv(pool, {**config.load("learn")["env"], "execution": "analytic"})
     env.reset(seed=3, options={"index": 5})
     action = env.action_space.sample()
     _, reward, terminated, truncated, info = env.step(action)
@@ -112,3 +115,41 @@ def test_collision_when_a_pin_lands_on_the_object(pool: Pool) -> None:
     # the same object away from every pin of the open palms descends freely
     free = execute(pool.scorer(oid), poly, phys, np.r_[-P.centroid(poly), 0.0], 0.05)
     assert not free.collided
+
+
+def test_physical_execution_scores_the_pose_the_simulated_close_reaches() -> None:
+    cube = shapes.get("cube")
+    g = plan(cube)
+    scorer, rig = GraspScorer(cube), DisturbanceRig()
+    try:
+        p = g.params
+        # the view frame is {G}: the object starts at the planned valley floor
+        out = execute_physical(rig, scorer, cube, np.r_[p.p1, p.p2, p.r, 0.0, 0.0, 0.0],
+                               np.asarray(g.pose), 0.05)
+        assert out.success and out.form_closure and out.reward > 1.0
+        assert out.params.q == pytest.approx(p.q, abs=1e-4)
+        # beside the palms: they close on nothing, the reward is minus the pins' gaps
+        away = execute_physical(rig, scorer, cube, np.r_[p.p1, p.p2, p.r, 0.0, 0.0, 0.0],
+                                np.r_[0.07, 0.0, 0.0], 0.05)
+        assert not away.success and not away.form_closure and not away.collided
+        assert away.reward < -0.1
+    finally:
+        rig.close()
+
+
+def test_env_with_physical_execution(pool: Pool) -> None:
+    env_cfg = {**config.load("learn")["env"], "execution": "physical"}
+    env = GraspEnv(pool, env_cfg)
+    try:
+        check_env(env, skip_render_check=True)
+        env.reset(seed=0, options={"index": 2})
+        _, reward, terminated, _, info = env.step(np.zeros(6, np.float32))
+        assert terminated
+        if not info["success"]:    # a pin does not touch: minus its gap
+            assert reward < 0.0 and not info["form_closure"]
+        if info["form_closure"]:
+            assert info["success"] and reward > 1.0
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="env.execution"):
+        Execution({**env_cfg, "execution": "webots"})

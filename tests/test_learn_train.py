@@ -130,3 +130,22 @@ def test_compare_policies_scores_each_policy_and_the_prior(
     assert res["prior"] == pytest.approx(val.success_of(np.zeros((3, 6))))
     with pytest.raises(ValueError, match="one"):
         val.success_of(np.zeros((2, 6)))
+
+
+def test_evaluate_adds_the_rig_without_changing_the_analytic_numbers(
+        cfg: dict[str, Any]) -> None:
+    from fourpin.learn.evaluate import evaluate
+
+    out = Path(cfg["ppo"]["out"])
+    if not out.is_file():
+        train.train(cfg, total_episodes=512, progress=False)
+    write_sidecar(out, cfg)
+    policy = GraspPolicy.load(out, cfg)
+    plain = evaluate(cfg, policy, n_objects=2, poses_per_object=2, progress=False)
+    both = evaluate(cfg, policy, n_objects=2, poses_per_object=2, progress=False,
+                    physical=True)
+    assert "rig" not in plain
+    for key in ("success_rate", "mean_reward", "random_policy", "prior_action"):
+        assert both[key] == plain[key]
+    for rate in both["rig"].values():
+        assert rate in (0.0, 0.25, 0.5, 0.75, 1.0)

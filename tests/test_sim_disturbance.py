@@ -63,3 +63,20 @@ def test_settled_state_is_the_planned_one(rig, cube_plan):
 def test_friction_mode_is_checked():
     with pytest.raises(ValueError, match="friction"):
         DisturbanceRig("sticky")
+
+
+def test_close_on_from_fully_open_palms_reaches_the_planned_closure(cube_plan):
+    rig = DisturbanceRig()
+    try:
+        p = cube_plan.params
+        closed = rig.close_on(shapes.get("cube"), p.p1, p.p2, p.r, cube_plan.pose)
+        assert all(closed.contacts)
+        assert np.hypot(closed.pose[0] - cube_plan.pose[0],
+                        closed.pose[1] - cube_plan.pose[1]) < 1e-3
+        assert closed.q == pytest.approx(p.q, abs=5e-4)
+        # the cube beside the palms: they close on nothing
+        missed = rig.close_on(shapes.get("cube"), p.p1, p.p2, p.r, (0.07, 0.0, 0.0))
+        assert not any(missed.contacts)
+        assert missed.q == pytest.approx(rig.spec.ranges["q"][0], abs=1e-3)
+    finally:
+        rig.close()

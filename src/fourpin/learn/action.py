@@ -1,4 +1,4 @@
-"""The policy's action and its analytic execution (the env's and the evaluator's physics).
+"""The policy's action and its execution: analytic, or physical on the fixed-gripper rig.
 
 Action ``a`` (normalised to [-1, 1]^6), read by :class:`ActionMap` relative to the
 silhouette seen in the image (a prior: ``a = 0`` is a sensible grasp of any object):
@@ -16,8 +16,17 @@ silhouette seen in the image (a prior: ``a = 0`` is a sensible grasp of any obje
 The physical action is (p1, p2, r, gx, gy, gtheta): gripper parameters (m) and the pose
 of {G} in {C} (m, rad); :func:`execute` takes it with the pose already mapped to {V}.
 q and the object's final y are not chosen: the palms close from fully open (q_max) until
-they touch, which fixes them (Eq. 6), and the closing squeeze settles the object into the
-local minimum of q(x, gamma).
+they touch, which fixes them (Eq. 6). Two executions (config ``env.execution``):
+
+* ``analytic`` (:func:`execute`): the closing squeeze settles the object into the local
+  minimum of q(x, gamma) (frictionless steepest descent); success = form closure;
+* ``physical`` (:func:`execute_physical`): the close runs in PyBullet on
+  :class:`fourpin.sim.disturbance.DisturbanceRig` (the cell's gripper, friction and force
+  limit, without the arm) and Eq. 5 is evaluated on the pose the physics reached;
+  success = all four pins touch, the cell's criterion before the lift. Reason: the
+  frictionless settle agrees with the cell's outcome for only 70 % of perturbed policy
+  grasps (friction stops the object on a slope, or it turns into another basin),
+  the rig for 87 %.
 
 Deviation from the paper: it outputs joint targets tau1..tau6 of the UR5e; here the
 planar grasp pose is the output and the grasp node turns it into joint targets by
@@ -93,7 +102,8 @@ class Outcome:
     """Result of executing one grasp analytically.
 
     ``params``: executed (p1, p2, q, r) m; ``pose``: the object's settled (x, y, gamma) in
-    {G}; ``collided``: a pin came down on the object's top face (palms fully open).
+    {G}; ``collided``: a pin came down on the object's top face (palms fully open);
+    ``success``: the execution's criterion (module docstring).
     """
 
     reward: float
@@ -102,6 +112,21 @@ class Outcome:
     collided: bool
     params: GripperParams
     pose: tuple[float, float, float]
+    success: bool          # analytic: form closure; physical: all four pins touch
+
+
+def _landing(poly: np.ndarray, p1: float, p2: float, r: float,
+             pose: tuple[float, float, float], collision_penalty: float,
+             spec: GripperSpec) -> Outcome | None:
+    """The failed outcome when a pin of the open palms (q_max) comes down on the object at
+    ``pose`` in {G}, else None."""
+    q_open = spec.ranges["q"][1]
+    pins = pins_from_params(np.array([p1, p2, q_open, r]))
+    depth = spec.pin_radius - P.signed_distance(poly, P.inverse_transform_points(pins, *pose))
+    if not np.any(depth > 0):
+        return None
+    return Outcome(-collision_penalty - float(depth[depth > 0].sum()), False, 0.0, True,
+                   GripperParams(p1, p2, q_open, r), tuple(float(v) for v in pose), False)
 
 
 def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.ndarray,
@@ -117,24 +142,88 @@ def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.n
     spec = spec or default_spec()
     p1, p2, r, gx, gy, gt = (float(v) for v in physical)
     x, y, gamma = object_in_grasp(view_pose, (gx, gy, gt))
-    q_open = spec.ranges["q"][1]
-    pins = pins_from_params(np.array([p1, p2, q_open, r]))
-    depth = spec.pin_radius - P.signed_distance(poly, P.inverse_transform_points(pins, x, y, gamma))
-    if np.any(depth > 0):
-        params = GripperParams(p1, p2, q_open, r)
-        return Outcome(-collision_penalty - float(depth[depth > 0].sum()), False, 0.0, True,
-                       params, (x, y, gamma))
+    landed = _landing(poly, p1, p2, r, (x, y, gamma), collision_penalty, spec)
+    if landed is not None:
+        return landed
     xs, gs = scorer.settle(p1, p2, r, x, gamma)
     q, ys = scorer.close(p1, p2, r, xs, gs)
-    q_min = spec.ranges["q"][0]
+    q_min, q_open = spec.ranges["q"]
     if not np.isfinite(q):  # a palm misses: the palms close fully, the object stays put
         q, ys = q_min, y
     params = GripperParams(p1, p2, float(np.clip(q, q_min, q_open)), r)
     ev = scorer.evaluate(params, (float(xs), float(ys), float(gs)))
     return Outcome(float(ev.reward), bool(ev.form_closure), float(ev.gqs), False, params,
-                   (float(xs), float(ys), float(gs)))
+                   (float(xs), float(ys), float(gs)), bool(ev.form_closure))
+
+
+def execute_physical(rig: Any, scorer: Any, poly: np.ndarray, physical: np.ndarray,
+                     view_pose: np.ndarray, collision_penalty: float,
+                     spec: GripperSpec | None = None) -> Outcome:
+    """:func:`execute` with the close simulated: ``rig.close_on`` (a
+    :class:`fourpin.sim.disturbance.DisturbanceRig`) closes the palms on the object.
+
+    Where all four pins touch, the reached pose is refined to exact contact
+    (``scorer.refine``, local) and scored by Eq. 5 (> 1 for form closure, q*/q otherwise);
+    else the reward is Eq. 5's ``-sum l_i`` over the pins that do not touch, their gaps at
+    the reached pose and measured q. Success = all four pins touch.
+    """
+    spec = spec or default_spec()
+    p1, p2, r, gx, gy, gt = (float(v) for v in physical)
+    x, y, gamma = object_in_grasp(view_pose, (gx, gy, gt))
+    landed = _landing(poly, p1, p2, r, (x, y, gamma), collision_penalty, spec)
+    if landed is not None:
+        return landed
+    closed = rig.close_on(poly, p1, p2, r, (x, y, gamma))
+    q_min, q_open = spec.ranges["q"]
+    xp, yp, gp = closed.pose
+    if all(closed.contacts):
+        xs, gs = scorer.refine(p1, p2, r, xp, gp)
+        q, ys = scorer.close(p1, p2, r, xs, gs)
+        if np.isfinite(q):
+            params = GripperParams(p1, p2, float(np.clip(q, q_min, q_open)), r)
+            ev = scorer.evaluate(params, (float(xs), float(ys), float(gs)))
+            return Outcome(float(ev.reward), bool(ev.form_closure), float(ev.gqs), False,
+                           params, (float(xs), float(ys), float(gs)), True)
+    params = GripperParams(p1, p2, float(np.clip(closed.q, q_min, q_open)), r)
+    _, distances, _, _ = scorer.contacts(params.as_array(), closed.pose)
+    gaps = np.where(np.asarray(closed.contacts), 0.0, distances)
+    return Outcome(-float(gaps.sum()), False, 0.0, False, params, closed.pose,
+                   bool(all(closed.contacts)))
 
 
 def _wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi) rad."""
     return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+class Execution:
+    """Callable ``(scorer, polygon, physical, view_pose, penalty) -> Outcome`` of config
+    ``env.execution``: ``analytic`` (default) or ``physical`` (a
+    :class:`~fourpin.sim.disturbance.DisturbanceRig`, built on first use)."""
+
+    KINDS = ("analytic", "physical")
+
+    def __init__(self, env_cfg: dict[str, Any], spec: GripperSpec | None = None) -> None:
+        self.kind = str(env_cfg.get("execution", "analytic"))
+        if self.kind not in self.KINDS:
+            raise ValueError(f"env.execution must be one of {self.KINDS}, got {self.kind!r}")
+        self.spec = spec or default_spec()
+        self._rig: Any = None
+
+    def __call__(self, scorer: Any, poly: np.ndarray, physical: np.ndarray,
+                 view_pose: np.ndarray, penalty: float) -> Outcome:
+        """Execute ``physical`` on the object at ``view_pose`` (see :func:`execute`)."""
+        if self.kind == "analytic":
+            return execute(scorer, poly, physical, view_pose, penalty, self.spec)
+        if self._rig is None:
+            from fourpin.sim.disturbance import DisturbanceRig
+
+            self._rig = DisturbanceRig()
+        return execute_physical(self._rig, scorer, poly, physical, view_pose, penalty,
+                                self.spec)
+
+    def close(self) -> None:
+        """Release the rig's physics client."""
+        if self._rig is not None:
+            self._rig.close()
+            self._rig = None

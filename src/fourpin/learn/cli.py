@@ -80,7 +80,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     policy = GraspPolicy.load(args.policy, cfg)
     res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json,
-                   planner=args.planner)
+                   planner=args.planner, physical=args.physical)
     print(json.dumps(res, indent=None if args.json else 1))
     return 0
 
@@ -101,6 +101,7 @@ def _compare_policies(args: argparse.Namespace) -> int:
                     args.seed)
     res: dict[str, Any] = {p: val.success(g.model.policy) for p, g in policies.items()}
     res["prior"] = val.success_of(np.zeros((len(val), 6)))
+    val.close()
     print(json.dumps({"objects": args.objects, "skip": args.skip, "seed": args.seed,
                       "success_rate": res, "wall_s": time.monotonic() - t0}))
     return 0
@@ -137,12 +138,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--poses", type=int, help="view poses per object (default from config)")
     p.add_argument("--planner", action="store_true",
                    help="also run the synthetic planner on the objects (its success, time)")
+    p.add_argument("--physical", action="store_true",
+                   help="also close the policy's and the prior's grasps on the PyBullet rig "
+                        "(success: all four pins touch)")
     p.add_argument("--json", action="store_true", help="print one JSON object only")
     p.set_defaults(func=_evaluate_policy)
 
     p = subparsers.add_parser(
-        "compare-policies", help="analytic success of policies (and the action prior) on "
-        "unseen training-distribution objects, one view each (model selection; JSON)")
+        "compare-policies", help="success of policies (and the action prior) on unseen "
+        "training-distribution objects, one view each, executed as config env.execution "
+        "says (model selection; JSON)")
     common(p)
     p.add_argument("policies", nargs="+", help="policy zips (each with its .json sidecar)")
     p.add_argument("--objects", type=int, default=1000, help="objects (default 1000)")

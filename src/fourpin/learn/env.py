@@ -3,7 +3,9 @@
 ``GraspEnv`` observes the observation image (:mod:`fourpin.learn.observation`) of an
 object's top view drawn from a pool of pre-rendered (image, frame {C}, object, view pose)
 samples and takes the normalised grasp action of :mod:`fourpin.learn.action`, whose grasp
-pose is read in {C}; the reward is Eq. 5 of the executed grasp. Every
+pose is read in {C}; the reward is Eq. 5 of the grasp executed as config
+``env.execution`` says (analytic, or the close simulated on the PyBullet rig:
+:mod:`fourpin.learn.action`). Every
 episode is one step (``terminated=True``). ``LatentObservation`` replaces the image by the
 frozen VAE encoder's posterior mean, the paper's observation.
 """
@@ -18,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from fourpin.gripper import GripperSpec, default_spec
-from fourpin.learn.action import ActionMap, execute
+from fourpin.learn.action import ActionMap, Execution
 from fourpin.learn.observation import compose
 from fourpin.learn.vae import Encoder
 
@@ -101,6 +103,7 @@ class GraspEnv(gym.Env):
         self.gripper = spec or default_spec()
         self.action_map = ActionMap.from_config(env_cfg, self.gripper)
         self.collision_penalty = float(env_cfg["collision_penalty"])
+        self.execution = Execution(env_cfg, self.gripper)
         self.observation_space = spaces.Box(0, 255, pool.images.shape[1:], np.uint8)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
         self.index = 0
@@ -125,15 +128,20 @@ class GraspEnv(gym.Env):
         phys = self.action_map.to_physical(action, self.pool.supports[i])
         phys[3:] = compose(self.pool.frames[i], phys[3:])  # grasp pose {C} -> {V}
         scorer = self.pool.scorer(oid)
-        out = execute(scorer, self.pool.polygons[oid], phys, self.pool.view_poses[i],
-                      self.collision_penalty, self.gripper)
+        out = self.execution(scorer, self.pool.polygons[oid], phys, self.pool.view_poses[i],
+                             self.collision_penalty)
         # Every action is a new (p1, p2, r): the scorer's region cache (~3 MB an entry)
         # would only grow, so drop it after the step.
         scorer.clear_cache()
         info = {"form_closure": out.form_closure, "gqs": out.gqs, "collided": out.collided,
+                "success": out.success,
                 "object_id": oid, "index": self.index, "params": out.params.as_array(),
                 "pose": np.array(out.pose)}
         return self._obs(), out.reward, True, False, info
+
+    def close(self) -> None:
+        """Release the physics rig, if one was built."""
+        self.execution.close()
 
 
 class LatentObservation(gym.ObservationWrapper):

@@ -9,8 +9,11 @@ are also scored with two baselines read by the same
 :class:`~fourpin.learn.action.ActionMap`: uniformly random actions, and the prior alone
 (the action 0, what PPO starts from). ``planner=True`` adds the synthetic planner
 (``fourpin.planner.plan`` on the true polygon): the fraction of objects it finds a
-form-closure grasp for and its planning time. Physical success (with and
-without 5 N) is measured through the sim by ``fourpin table2 --method policy``.
+form-closure grasp for and its planning time. ``physical=True`` also executes the
+policy's and the prior's grasps on the PyBullet rig (:func:`fourpin.learn.action.
+execute_physical`, the physical env's execution: success = all four pins touch after the
+close). The full physical success (arm, lift, with and without 5 N) is measured through
+the sim cell by ``fourpin table2 --method policy``.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from fourpin.learn.action import execute
+from fourpin.learn.action import Execution, execute
 from fourpin.learn.dataset import make_renderer, sample_view_poses
 from fourpin.learn.observation import compose
 from fourpin.learn.policy import GraspPolicy
@@ -29,7 +32,7 @@ from fourpin.learn.policy import GraspPolicy
 
 def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
              poses_per_object: int | None = None, progress: bool = True,
-             planner: bool = False) -> dict[str, Any]:
+             planner: bool = False, physical: bool = False) -> dict[str, Any]:
     """Return success rates, mean rewards and planning times (s) as a JSON-able dict."""
     from fourpin.gqs import GraspScorer
     from fourpin.random_objects import test_set
@@ -43,8 +46,10 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
     pen = float(cfg["env"]["collision_penalty"])
     rows: dict[str, list[float]] = {n: [] for n in (
         "success", "reward", "collided", "plan_s", "rand_success", "rand_reward",
-        "prior_success", "prior_reward")}
+        "prior_success", "prior_reward", "rig_success", "rig_prior_success")}
+    rig = Execution({"execution": "physical"}) if physical else None
     per_object = np.zeros(len(polys))
+    extra: dict[str, Any] = {}
     scorer = None
     for i in tqdm(range(len(ids)), desc="evaluate", unit="grasp", disable=not progress):
         j = int(ids[i])
@@ -60,14 +65,21 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
         rows["collided"].append(out.collided)
         per_object[j] += out.form_closure / k
         ob = policy.observer(img)
-        for name, a in (("rand", rng.uniform(-1, 1, 6)), ("prior", np.zeros(6))):
-            phys = policy.action_map.to_physical(a, ob.support)
-            phys[3:] = compose(ob.frame, phys[3:])
+        prior = _in_view(policy, ob, np.zeros(6))
+        for name, phys in (("rand", _in_view(policy, ob, rng.uniform(-1, 1, 6))),
+                           ("prior", prior)):
             base = execute(scorer, polys[j], phys, poses[i], pen)
             rows[f"{name}_success"].append(base.form_closure)
             rows[f"{name}_reward"].append(base.reward)
-    m = {n: float(np.mean(v)) for n, v in rows.items()}
-    extra: dict[str, Any] = {}
+        if rig is not None:
+            for name, phys in (("rig", policy.physical_action(grasp)), ("rig_prior", prior)):
+                rows[f"{name}_success"].append(rig(scorer, polys[j], phys, poses[i],
+                                                   pen).success)
+    if rig is not None:
+        rig.close()
+        extra["rig"] = {"success_rate": float(np.mean(rows["rig_success"])),
+                        "prior_success_rate": float(np.mean(rows["rig_prior_success"]))}
+    m = {n: float(np.mean(v)) if v else float("nan") for n, v in rows.items()}
     if planner:
         from fourpin.planner import plan
 
@@ -89,3 +101,11 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
             "prior_action": {"success_rate": m["prior_success"],
                              "mean_reward": m["prior_reward"]},
             "timestamp": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def _in_view(policy: GraspPolicy, ob: Any, action: np.ndarray) -> np.ndarray:
+    """The physical action (grasp pose in {V}) of a normalised ``action`` for the
+    observation ``ob``, read by the policy's action map."""
+    phys = policy.action_map.to_physical(action, ob.support)
+    phys[3:] = compose(ob.frame, phys[3:])
+    return phys

@@ -235,6 +235,8 @@ def train(cfg: dict[str, Any], total_episodes: int | None = None,
         model.learn(remaining, callback=cb, reset_num_timesteps=False, tb_log_name="ppo")
         cb.save()
     env.close()
+    if validator is not None:
+        validator.close()
     out = resolve(p["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
     best = run_dir / "best.zip"

@@ -5,8 +5,9 @@ PPO on the pool learns corrections that do not carry to new shapes (measured: a 
 so training keeps the checkpoint that closes most validation views. The objects are
 ``random_objects.training_set(n, skip=n_pool)``: generated like the pool's, disjoint
 from it and from the held-out ``test_set``. Views are rendered and observed once, as the
-dataset's (config ``dataset``, ``view``); success is the analytic form closure of the
-policy's mean action (:func:`fourpin.learn.action.execute`, as the env's reward).
+dataset's (config ``dataset``, ``view``); the policy's mean action is executed as the
+env's (config ``env.execution``) and judged by that execution's success (analytic: form
+closure; physical: all four pins touch after the simulated close).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from fourpin.learn.action import ActionMap, execute
+from fourpin.learn.action import ActionMap, Execution
 from fourpin.learn.dataset import make_observer, make_renderer, sample_view_poses
 from fourpin.learn.observation import compose
 from fourpin.learn.vae import Encoder
@@ -51,20 +52,25 @@ class Validator:
         self.latents = encoder(np.stack([o.image for o in obs]))
         self.action_map = ActionMap.from_config(cfg["env"])
         self.penalty = float(cfg["env"]["collision_penalty"])
+        self.execution = Execution(cfg["env"])
 
     def __len__(self) -> int:
         return len(self.ids)
 
+    def close(self) -> None:
+        """Release the physics rig of a physical execution."""
+        self.execution.close()
+
     @torch.no_grad()
     def success(self, policy: Any) -> float:
-        """Fraction of the views that the SB3 ``policy``'s mean action grasps in form
-        closure (analytic execution)."""
+        """Fraction of the views that the SB3 ``policy``'s mean action grasps (success of
+        the configured execution)."""
         actions = policy._predict(torch.as_tensor(self.latents), deterministic=True).numpy()
         return self.success_of(actions)
 
     def success_of(self, actions: np.ndarray) -> float:
         """Fraction of the views that the normalised ``actions`` (one (6,) row per view, in
-        view order) grasp in form closure (analytic execution)."""
+        view order) grasp (success of the configured execution)."""
         from fourpin.gqs import GraspScorer
 
         actions = np.asarray(actions, dtype=float)
@@ -78,7 +84,7 @@ class Validator:
                 scorer, current = GraspScorer(self.polygons[j]), j
             phys = self.action_map.to_physical(a, self.supports[i])
             phys[3:] = compose(self.frames[i], phys[3:])
-            hits += execute(scorer, self.polygons[j], phys, self.view_poses[i],
-                            self.penalty).form_closure
+            hits += self.execution(scorer, self.polygons[j], phys, self.view_poses[i],
+                                   self.penalty).success
             scorer.clear_cache()
         return hits / len(actions)
