@@ -175,7 +175,7 @@ def execute_physical(rig: Any, scorer: Any, poly: np.ndarray, physical: np.ndarr
         return landed
     closed = rig.close_on(poly, p1, p2, r, (x, y, gamma))
     q_min, q_open = spec.ranges["q"]
-    xp, yp, gp = closed.pose
+    xp, _, gp = closed.pose
     if all(closed.contacts):
         xs, gs = scorer.refine(p1, p2, r, xp, gp)
         q, ys = scorer.close(p1, p2, r, xs, gs)
