@@ -99,7 +99,7 @@ def object_in_grasp(view_pose: np.ndarray, grasp_in_view: np.ndarray) -> np.ndar
 
 @dataclass(frozen=True)
 class Outcome:
-    """Result of executing one grasp analytically.
+    """Result of executing one grasp (analytically or on the rig).
 
     ``params``: executed (p1, p2, q, r) m; ``pose``: the object's settled (x, y, gamma) in
     {G}; ``collided``: a pin came down on the object's top face (palms fully open);
@@ -115,18 +115,21 @@ class Outcome:
     success: bool          # analytic: form closure; physical: all four pins touch
 
 
-def _landing(poly: np.ndarray, p1: float, p2: float, r: float,
-             pose: tuple[float, float, float], collision_penalty: float,
-             spec: GripperSpec) -> Outcome | None:
-    """The failed outcome when a pin of the open palms (q_max) comes down on the object at
-    ``pose`` in {G}, else None."""
+def _descend(poly: np.ndarray, physical: np.ndarray, view_pose: np.ndarray,
+             collision_penalty: float, spec: GripperSpec
+             ) -> tuple[float, float, float, tuple[float, float, float], Outcome | None]:
+    """(p1, p2, r, the object's start pose in {G}, the failed outcome when a pin of the
+    open palms (q_max) comes down on the object, else None) of a physical action."""
+    p1, p2, r, gx, gy, gt = (float(v) for v in physical)
+    pose = tuple(float(v) for v in object_in_grasp(view_pose, (gx, gy, gt)))
     q_open = spec.ranges["q"][1]
     pins = pins_from_params(np.array([p1, p2, q_open, r]))
     depth = spec.pin_radius - P.signed_distance(poly, P.inverse_transform_points(pins, *pose))
     if not np.any(depth > 0):
-        return None
-    return Outcome(-collision_penalty - float(depth[depth > 0].sum()), False, 0.0, True,
-                   GripperParams(p1, p2, q_open, r), tuple(float(v) for v in pose), False)
+        return p1, p2, r, pose, None
+    return p1, p2, r, pose, Outcome(-collision_penalty - float(depth[depth > 0].sum()),
+                                    False, 0.0, True, GripperParams(p1, p2, q_open, r),
+                                    pose, False)
 
 
 def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.ndarray,
@@ -140,9 +143,8 @@ def execute(scorer: Any, poly: np.ndarray, physical: np.ndarray, view_pose: np.n
     reward is Eq. 5 from ``scorer.evaluate``. ``scorer``: the object's ``gqs.GraspScorer``.
     """
     spec = spec or default_spec()
-    p1, p2, r, gx, gy, gt = (float(v) for v in physical)
-    x, y, gamma = object_in_grasp(view_pose, (gx, gy, gt))
-    landed = _landing(poly, p1, p2, r, (x, y, gamma), collision_penalty, spec)
+    p1, p2, r, (x, y, gamma), landed = _descend(poly, physical, view_pose, collision_penalty,
+                                                spec)
     if landed is not None:
         return landed
     xs, gs = scorer.settle(p1, p2, r, x, gamma)
@@ -168,12 +170,10 @@ def execute_physical(rig: Any, scorer: Any, poly: np.ndarray, physical: np.ndarr
     the reached pose and measured q. Success = all four pins touch.
     """
     spec = spec or default_spec()
-    p1, p2, r, gx, gy, gt = (float(v) for v in physical)
-    x, y, gamma = object_in_grasp(view_pose, (gx, gy, gt))
-    landed = _landing(poly, p1, p2, r, (x, y, gamma), collision_penalty, spec)
+    p1, p2, r, pose, landed = _descend(poly, physical, view_pose, collision_penalty, spec)
     if landed is not None:
         return landed
-    closed = rig.close_on(poly, p1, p2, r, (x, y, gamma))
+    closed = rig.close_on(poly, p1, p2, r, pose)
     q_min, q_open = spec.ranges["q"]
     xp, _, gp = closed.pose
     if all(closed.contacts):

@@ -46,8 +46,9 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
     pen = float(cfg["env"]["collision_penalty"])
     rows: dict[str, list[float]] = {n: [] for n in (
         "success", "reward", "collided", "plan_s", "rand_success", "rand_reward",
-        "prior_success", "prior_reward", "rig_success", "rig_prior_success")}
+        "prior_success", "prior_reward")}
     rig = Execution({"execution": "physical"}) if physical else None
+    rig_hits: dict[str, list[bool]] = {"success_rate": [], "prior_success_rate": []}
     per_object = np.zeros(len(polys))
     extra: dict[str, Any] = {}
     scorer = None
@@ -72,14 +73,13 @@ def evaluate(cfg: dict[str, Any], policy: GraspPolicy, n_objects: int = 100,
             rows[f"{name}_success"].append(base.form_closure)
             rows[f"{name}_reward"].append(base.reward)
         if rig is not None:
-            for name, phys in (("rig", policy.physical_action(grasp)), ("rig_prior", prior)):
-                rows[f"{name}_success"].append(rig(scorer, polys[j], phys, poses[i],
-                                                   pen).success)
+            for name, phys in (("success_rate", policy.physical_action(grasp)),
+                               ("prior_success_rate", prior)):
+                rig_hits[name].append(rig(scorer, polys[j], phys, poses[i], pen).success)
     if rig is not None:
         rig.close()
-        extra["rig"] = {"success_rate": float(np.mean(rows["rig_success"])),
-                        "prior_success_rate": float(np.mean(rows["rig_prior_success"]))}
-    m = {n: float(np.mean(v)) if v else float("nan") for n, v in rows.items()}
+        extra["rig"] = {n: float(np.mean(v)) for n, v in rig_hits.items()}
+    m = {n: float(np.mean(v)) for n, v in rows.items()}
     if planner:
         from fourpin.planner import plan
 
