@@ -48,7 +48,8 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     results.mkdir()
     rng = np.random.default_rng(0)
     for method in ("planner", "policy"):
-        trials = [Trial(i, 0, True, True, bool(h), bool(h and h5), (False,), 0.01, (), "", "")
+        trials = [Trial(i, 0, True, True, bool(h), bool(h and h5), (False,), True, bool(h5), 1,
+                        0.01, (), "", "")
                   for i, (h, h5) in enumerate(rng.random((10, 2)) < 0.8)]
         res = summarise(method, trials, 10, 1, 0, 5.0, 1, 1.0, (10.0,))
         (results / f"table2_{method}.json").write_text(json.dumps(res))

@@ -58,6 +58,20 @@ def test_same_object_any_pose_gives_the_same_canonical_image() -> None:
     assert (da & db).sum() / (da | db).sum() > 0.9
 
 
+def test_a_turned_view_is_the_canonical_one_seen_from_the_other_end() -> None:
+    cam = CameraModel.from_config()
+    obs = Observer(64, canonical=True, crop=CROP, camera=cam)
+    img = cam.render_polygon(P.transform(training_set(3)[2], 0.004, -0.01, 1.1))
+    ob, turned = obs(img), obs(img, np.pi)
+    np.testing.assert_allclose(turned.frame[:2], ob.frame[:2])
+    assert abs((turned.frame[2] - ob.frame[2]) % (2 * np.pi) - np.pi) < 1e-9
+    da, dt = _dark(np.rot90(ob.image, 2)), _dark(turned.image)
+    assert (da & dt).sum() / (da | dt).sum() > 0.95
+    # the same silhouette: the support function is shifted by half a turn
+    np.testing.assert_allclose(turned.support, np.roll(ob.support, len(ob.support) // 2),
+                               atol=1.5 * cam.metres_per_pixel)
+
+
 def test_compose_and_inverse_match_polygon_transform() -> None:
     rng = np.random.default_rng(3)
     for _ in range(10):

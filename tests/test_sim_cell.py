@@ -91,7 +91,7 @@ def test_planned_grasp_is_executed_by_the_motors(cell):
     assert out.success, out.message
     # each centre motor pushes at its force limit against the object
     np.testing.assert_allclose(cell.gripper.joint_efforts()[:2], [-15.0, -15.0], atol=0.5)
-    assert all(out.contacts) and out.lifted
+    assert all(out.contacts) and out.lifted and out.in_hand
     assert out.pose_error[0] < 2e-3
     # the object was lifted by the gripper from where it stood, not put there
     end = frame_pose(cell.world, cell.object)
@@ -105,4 +105,21 @@ def test_grasp_of_nothing_fails_cleanly(cell):
     cell.spawn_object("cube", (0.42, 0.1, 0.0))
     frame = translation(0.52, -0.1, 0.04) @ FLIP_X  # 0.14 m beside the object
     out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame)
-    assert not out.success and not any(out.contacts) and not out.lifted
+    assert not out.success and not any(out.contacts) and not out.lifted and not out.in_hand
+
+
+def test_a_missed_close_is_released_without_a_lift(cell):
+    cell.reset()
+    cell.spawn_object("cube", (0.42, 0.1, 0.0))
+    start = frame_pose(cell.world, cell.object)
+    frame = translation(0.52, -0.1, 0.04) @ FLIP_X  # 0.14 m beside the object
+    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame,
+                             lift_failed=False)
+    assert not out.success and not out.lifted and "not lifted" in out.message
+    closed_at = cell.gripper_pose()
+    assert cell.gripper.params().q < 0.02                 # the palms closed on nothing
+    cell.release()
+    assert cell.gripper.params().q == pytest.approx(cell.spec.ranges["q"][1], abs=1e-3)
+    up = cell.gripper_pose()[:3, 3] - closed_at[:3, 3]
+    np.testing.assert_allclose(up, [0.0, 0.0, cell.cfg["grasp"]["approach_height"]], atol=2e-3)
+    np.testing.assert_allclose(frame_pose(cell.world, cell.object), start, atol=1e-4)

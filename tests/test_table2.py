@@ -18,15 +18,19 @@ CONTRACT_KEYS = {"success_rate", "success_rate_5n", "planning_time_s"}
 
 
 def _trial(i: int, held: bool, held_5n: bool, t: float = 0.1, failure: str = "",
-           beyond: tuple[bool, ...] = ()) -> Trial:
-    return Trial(i, 0, True, True, held, held_5n, beyond, t, (), failure, "")
+           beyond: tuple[bool, ...] = (), held_any: bool | None = None,
+           held_5n_any: bool | None = None) -> Trial:
+    return Trial(i, 0, True, True, held, held_5n, beyond,
+                 held if held_any is None else held_any,
+                 held_5n if held_5n_any is None else held_5n_any, 1, t, (), failure, "")
 
 
 def test_summarise_counts_rates_and_failures() -> None:
     trials = [_trial(0, True, True, 0.1, beyond=(True,)),
               _trial(1, True, False, 0.3, "disturbance", (False,)),
               _trial(2, False, False, 0.2, "contacts", (False,)),
-              Trial(3, 0, False, False, False, False, (False,), math.nan, (), "no_grasp", "")]
+              Trial(3, 0, False, False, False, False, (False,), False, False, 1, math.nan,
+                    (), "no_grasp", "")]
     res = summarise("planner", trials, 4, 1, 7, 5.0, 1, 2.0, (10.0,))
     assert CONTRACT_KEYS <= set(res)
     assert res["success_rate"] == 0.5 and res["success_rate_5n"] == 0.25
@@ -38,7 +42,22 @@ def test_summarise_counts_rates_and_failures() -> None:
                                {"force_n": 5.0, "success_rate": 0.25},
                                {"force_n": 10.0, "success_rate": 0.25}]
     assert res["planned_rate"] == 0.75
+    assert res["success_rate_any_contacts"] == 0.5          # no grasp on < 4 pins held
     json.dumps(res)                                         # plain JSON
+
+
+def test_grasps_on_fewer_pins_count_only_by_the_papers_criterion() -> None:
+    trials = [_trial(0, True, True),
+              _trial(1, False, False, failure="contacts", held_any=True, held_5n_any=True),
+              _trial(2, False, False, failure="contacts", held_any=True, held_5n_any=False),
+              _trial(3, False, False, failure="contacts")]
+    res = summarise("policy", trials, 4, 1, 0, 5.0, 1, 1.0)
+    assert (res["successes"], res["successes_5n"]) == (1, 1)
+    assert (res["successes_any_contacts"], res["successes_5n_any_contacts"]) == (3, 2)
+    assert res["success_rate_any_contacts"] == 0.75
+    assert res["success_rate_5n_any_contacts"] == 0.5
+    assert res["by_force"][0]["success_rate"] == 0.25       # the curve is four-pin only
+    assert "3/4 ( 75.0%)" in format_table(res) and "paper's" in format_table(res)
 
 
 def test_format_table_shows_paper_rows_beside_ours() -> None:
@@ -68,6 +87,7 @@ def test_inverse_planar_undoes_the_pose(pose: tuple[float, float, float]) -> Non
     ({"beyond": (3.0,)}, "beyond"),
     ({"beyond": (20.0, 10.0)}, "beyond"),
     ({"workers": 0}, "workers"),
+    ({"attempts": 0}, "attempts"),
     ({"method": "policy", "contour": "true"}, "contour"),
     ({"contour": "sketch"}, "contour"),
 ])
@@ -88,6 +108,8 @@ def _check_schema(res: dict, method: str, objects: int, trials: int) -> None:
     for t in res["per_trial"]:
         assert (t["failure"] == "") == t["held_5n"]
         assert t["held_5n"] <= t["held"] <= t["grasped"] <= t["planned"]
+        assert t["held"] <= t["held_any"] and t["held_5n"] <= t["held_5n_any"] <= t["held_any"]
+    assert res["success_rate"] <= res["success_rate_any_contacts"]
     assert res["by_force"][0]["success_rate"] == res["success_rate"]
 
 
@@ -115,6 +137,21 @@ def test_tiny_policy_run_with_the_shipped_policy() -> None:
     res = table2.run("policy", objects=1, trials=1, progress=False)
     _check_schema(res, "policy", 1, 1)
     assert res["planned_rate"] == 1.0                       # the policy always answers
+
+
+@pytest.mark.skipif(not (Path(__file__).parents[1] / "models" / "policy.zip").is_file(),
+                    reason="no shipped policy (models/policy.zip) yet")
+def test_policy_regrasps_after_a_close_that_misses_a_pin() -> None:
+    from fourpin.random_objects import test_set
+
+    # test object 96: the shipped policy's first close misses a pin in all five trials
+    runner = table2.Runner("policy", attempts=2)
+    try:
+        t = runner.trial(test_set(97)[96], 96, 2, 0, 5.0)
+    finally:
+        runner.close()
+    assert t.attempts == 2 and t.planned
+    assert t.held_5n <= t.held <= t.held_any
 
 
 def test_journal_resumes_and_refuses_other_settings(tmp_path: Path) -> None:

@@ -194,6 +194,8 @@ def load_table2(results: Path) -> dict[str, dict[str, Any]]:
 def _label(t: dict[str, Any]) -> str:
     """Legend label of one Table 2 result."""
     extra = ", true contour" if t.get("contour") == "true" else ""
+    if t.get("attempts", 1) > 1:
+        extra += f", <= {t['attempts']} closes"
     return f"ours: {t['method']}{extra} ({t['objects']} x {t['trials']})"
 
 
@@ -205,17 +207,23 @@ def disturbance_figure(path: Path, results: Path) -> dict[str, Any]:
                            "(run `fourpin table2 --method ... --out FILE`)")
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    lowest = 100.0
     for t, c in zip(tables.values(), ("tab:blue", "tab:orange", "tab:green", "tab:purple",
                                       "tab:brown"), strict=False):
         f = [row["force_n"] for row in t["by_force"]]
         s = [100 * row["success_rate"] for row in t["by_force"]]
         ax.plot(f, s, "o-", c=c, label=_label(t))
+        lowest = min(lowest, *s)
+        if "success_rate_any_contacts" in t:  # the paper's criterion, any number of pins
+            ax.plot([0.0, t["force_n"]], [100 * t["success_rate_any_contacts"],
+                                          100 * t["success_rate_5n_any_contacts"]],
+                    "^:", c=c, label=f"{_label(t)}, any contacts")
     for (name, row), c in zip(PAPER_ROWS.items(), ("0.3", "0.6"), strict=True):
         ax.plot([0, 5], [row["success_rate"] * 100, row["success_rate_5n"] * 100], "s--",
                 c=c, mfc="none", label=f"paper: {name}")
     ax.set_xlabel("disturbance force (N), random planar direction, 5 s")
     ax.set_ylabel("physical success (%)")
-    ax.set_ylim(0, 102)
+    ax.set_ylim(max(0.0, 10 * np.floor(min(lowest, 84.0) / 10) - 10), 101)  # where the rows differ
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     ax.set_title("Grasp success vs disturbance (Table 2 protocol)")

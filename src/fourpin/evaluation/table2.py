@@ -27,6 +27,20 @@ sequence as the ROS ``grasp_node``:
    random direction for the same duration, on the same grasp: the success-vs-disturbance
    curve beyond the table's column (does not change the 5 N result).
 
+Success requires all four pins to touch the object after the close (step 5): a grasp on
+fewer pins is not a form closure, whatever friction makes of it. The paper counts an
+object that "stayed stable"; so a grasp that failed step 5 only on its contacts but
+is in the hand after the lift still gets steps 6 and 7, and the result also gives the
+rates *any contacts* (``success_rate_any_contacts``, ``success_rate_5n_any_contacts``):
+lifted and still, however many pins touch.
+
+``--attempts N`` (default 1, one close per trial as in the paper) lets a trial re-grasp:
+after a close on which not all four pins touch, the gripper opens where it is
+(:meth:`GraspCell.release`), backs off and the trial goes back to step 2 (locate, view,
+plan again), up to N closes; the last close is lifted whatever its contacts. The policy
+then sees the object in a turned canonical frame (``REGRASP_TURNS``: its other end
+first), as the same view would give the same failed grasp again.
+
 Trial seeds are ``(seed, object, trial)``, so both methods see the same object poses and
 forces. Planning time is the mean wall time of step 4's timed call. The result prints
 beside the paper's rows; ``--json`` prints one JSON object with ``success_rate``,
@@ -45,7 +59,7 @@ import platform
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -56,6 +70,10 @@ from tqdm import tqdm
 METHODS = ("planner", "policy")
 CONTOURS = ("camera", "true")
 SEARCH_HEIGHT = 0.45  # m, {G} above the table in the locating view (sees the whole workspace)
+# rad, turn of the policy's canonical frame per attempt: a re-grasp of the same view
+# repeats a failed close (measured on the rig: 600 unseen objects, 86.0 % in one close,
+# 92.5 % in two with the turned view, 94.5 % in three)
+REGRASP_TURNS = (0.0, np.pi, 0.1)
 
 # Table 2 of the paper: rates as fractions, planning time in s.
 PAPER_ROWS: dict[str, dict[str, Any]] = {
@@ -79,6 +97,11 @@ class Trial:
     held: bool                 # ... and held still without force (success, no disturbance)
     held_5n: bool              # ... and held under the disturbance force
     held_beyond: tuple[bool, ...]  # ... and held under each larger ``beyond`` force
+    # the paper's criterion: lifted and held still (without force / under it), however
+    # many pins touch; for a four-pin grasp the same as held / held_5n
+    held_any: bool
+    held_5n_any: bool
+    attempts: int              # closes made (> 1 only with re-grasps: ``--attempts``)
     planning_time_s: float
     drift: tuple[tuple[float, float], ...]  # (m, rad) object motion in {G}: hold, 5 N, ...
     failure: str               # "" on full success, else the first stage that failed
@@ -89,10 +112,11 @@ class Runner:
     """One cell (and, for ``policy``, one loaded policy) that runs trials."""
 
     def __init__(self, method: str, policy_path: str | None = None,
-                 contour: str = "camera") -> None:
+                 contour: str = "camera", attempts: int = 1) -> None:
         """Build the cell; load the policy (``models/policy.zip`` by default) if needed.
 
-        ``contour`` ("camera" or "true") is what the planner plans on (module docstring).
+        ``contour`` ("camera" or "true") is what the planner plans on; ``attempts`` the
+        closes a trial may make (module docstring).
         """
         from fourpin.sim.cell import GraspCell
 
@@ -101,7 +125,9 @@ class Runner:
         if contour not in CONTOURS or (contour == "true" and method != "planner"):
             raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the "
                              f"planner), got {contour!r} for {method!r}")
-        self.method, self.contour = method, contour
+        if attempts < 1:
+            raise ValueError(f"attempts must be >= 1, got {attempts}")
+        self.method, self.contour, self.attempts = method, contour, int(attempts)
         self.policy = None
         if method == "policy":
             from fourpin.learn.policy import GraspPolicy
@@ -126,10 +152,13 @@ class Runner:
         c = P.centroid(poly)
         return (cell.gripper_pose() @ np.array([c[0], c[1], depth, 1.0]))[:2]
 
-    def _plan(self, rgb: np.ndarray) -> tuple[Any, tuple[float, float, float], float] | None:
+    def _plan(self, rgb: np.ndarray, attempt: int = 0
+              ) -> tuple[Any, tuple[float, float, float], float] | None:
         """(params, object-frame pose in {G}, planning time s) for the view image, or None.
 
-        The returned pose is that of the view frame (``GraspCell.view_frame``) in {G}.
+        The returned pose is that of the view frame (``GraspCell.view_frame``) in {G}. A
+        re-grasp (``attempt`` > 0) of the policy sees the object turned by
+        ``REGRASP_TURNS`` (the planner plans the same way again).
         """
         if self.method == "planner":
             from fourpin.planner import plan
@@ -140,7 +169,7 @@ class Runner:
             g = plan(poly)
             dt = time.perf_counter() - t0
             return None if g is None else (g.params, g.pose, dt)
-        g = self.policy.plan(rgb)
+        g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)])
         return g.params, _inverse_planar(g.grasp_in_view), float(g.planning_time_s)
 
     def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
@@ -163,46 +192,66 @@ class Runner:
             return held
 
         def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
-                 grasped: bool = False, held: bool = False) -> Trial:
-            return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond), t,
-                         tuple(drift), stage, msg)
+                 grasped: bool = False, held: bool = False, held_any: bool = False,
+                 held_5n_any: bool = False) -> Trial:
+            return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond),
+                         held_any, held_5n_any, max(len(times), 1), t, tuple(drift), stage,
+                         msg)
 
-        frame = None                          # the true contour is in the object's frame
+        times: list[float] = []
+        for attempt in range(self.attempts):
+            if attempt:                       # the last close missed a pin: open, back off
+                cell.release()
+            try:
+                planned, frame = self._view_and_plan(poly, attempt)
+            except ValueError as e:           # no object seen / invalid recovered contour
+                return fail("vision", str(e))
+            if planned is None:
+                return fail("no_grasp", "the planner found no form-closure grasp")
+            params, pose, dt = planned
+            times.append(dt)
+            dt = float(np.mean(times))
+            last = attempt == self.attempts - 1
+            try:
+                out = cell.execute_grasp(params, pose, frame, lift_failed=last)
+            except ValueError as e:           # unreachable or out-of-range grasp
+                return fail("execute", str(e), dt, planned=True)
+            if all(out.contacts):
+                break
+        if not out.success:
+            stage = ("contacts" if not all(out.contacts) else
+                     "lift" if not out.lifted else "slip")
+            # in the hand on fewer than four pins: still scored by the paper's criterion
+            held_any = out.in_hand and push(0.0)
+            held_5n_any = held_any and push(force)
+            return fail(stage, out.message, dt, planned=True, held_any=held_any,
+                        held_5n_any=held_5n_any)
+        if not push(0.0):
+            return fail("hold", "moved without force", dt, planned=True, grasped=True)
+        if not push(force):
+            return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
+                        grasped=True, held=True, held_any=True)
+        held_beyond, still = [], True
+        for f in beyond:
+            still = still and push(f)
+            held_beyond.append(still)
+        return Trial(index, k, True, True, True, True, tuple(held_beyond), True, True,
+                     len(times), dt, tuple(drift), "", out.message)
+
+    def _view_and_plan(self, poly: np.ndarray, attempt: int
+                       ) -> tuple[tuple[Any, tuple[float, float, float], float] | None,
+                                  np.ndarray | None]:
+        """(the plan of :meth:`_plan` or None, the world frame its pose refers to): from
+        the camera, or (``contour`` "true") from ``poly`` in the object's own frame (None:
+        where the object is when the grasp is executed). ValueError when vision fails."""
         if self.contour == "true":
             from fourpin.planner import plan
 
             t0 = time.perf_counter()
             g = plan(poly)
-            planned = None if g is None else (g.params, g.pose, time.perf_counter() - t0)
-        else:
-            try:
-                cell.move_to_view(*self._locate())
-                planned = self._plan(cell.camera_image())
-                frame = cell.view_frame()
-            except ValueError as e:           # no object seen / invalid recovered contour
-                return fail("vision", str(e))
-        if planned is None:
-            return fail("no_grasp", "the planner found no form-closure grasp")
-        params, pose, dt = planned
-        try:
-            out = cell.execute_grasp(params, pose, frame)
-        except ValueError as e:               # unreachable or out-of-range grasp
-            return fail("execute", str(e), dt, planned=True)
-        if not out.success:
-            stage = ("contacts" if not all(out.contacts) else
-                     "lift" if not out.lifted else "slip")
-            return fail(stage, out.message, dt, planned=True)
-        if not push(0.0):
-            return fail("hold", "moved without force", dt, planned=True, grasped=True)
-        if not push(force):
-            return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
-                        grasped=True, held=True)
-        held_beyond, still = [], True
-        for f in beyond:
-            still = still and push(f)
-            held_beyond.append(still)
-        return Trial(index, k, True, True, True, True, tuple(held_beyond), dt, tuple(drift),
-                     "", out.message)
+            return (None if g is None else (g.params, g.pose, time.perf_counter() - t0)), None
+        self.cell.move_to_view(*self._locate())
+        return self._plan(self.cell.camera_image(), attempt), self.cell.view_frame()
 
     def close(self) -> None:
         """Release the cell."""
@@ -220,13 +269,13 @@ def _inverse_planar(pose: tuple[float, float, float]) -> tuple[float, float, flo
 _RUNNER: Runner | None = None
 
 
-def _init_worker(method: str, policy_path: str | None, contour: str) -> None:
+def _init_worker(method: str, policy_path: str | None, contour: str, attempts: int) -> None:
     global _RUNNER
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
-    _RUNNER = Runner(method, policy_path, contour)
+    _RUNNER = Runner(method, policy_path, contour, attempts)
 
 
 def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: int,
@@ -244,12 +293,13 @@ def _trial_from_json(d: dict[str, Any]) -> Trial:
 
 def fingerprint(method: str, policy_path: str | None = None) -> str:
     """Short SHA-256 of what the trials' outcomes depend on besides the arguments: the sim
-    and gripper configs and, for the policy, its weights, so a journal never mixes
-    trials of a retrained policy or of other physics."""
+    and gripper configs, the trial record's fields and, for the policy, its weights, so a
+    journal never mixes trials of a retrained policy, of other physics or of another
+    record layout."""
     from fourpin import config
 
-    h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper")],
-                                  sort_keys=True).encode())
+    h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper"),
+                                   [f.name for f in fields(Trial)]], sort_keys=True).encode())
     if method == "policy":
         from fourpin.learn.dataset import resolve
 
@@ -297,7 +347,7 @@ class Journal:
 def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
         beyond: tuple[float, ...] = (), contour: str = "camera",
-        journal: Path | None = None) -> dict[str, Any]:
+        journal: Path | None = None, attempts: int = 1) -> dict[str, Any]:
     """Run Table 2 for ``method``; return the JSON-able result (module docstring).
 
     With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
@@ -320,10 +370,12 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
                          f"got {beyond}")
     if workers < 1:
         raise ValueError(f"workers must be positive, got {workers}")
+    if attempts < 1:
+        raise ValueError(f"attempts must be >= 1, got {attempts}")
     from fourpin.random_objects import test_set
 
     settings = {"method": method, "seed": seed, "force_n": force, "beyond": list(beyond),
-                "contour": contour, "policy": policy_path,
+                "contour": contour, "policy": policy_path, "attempts": attempts,
                 "fingerprint": fingerprint(method, policy_path)}
     log = Journal(journal, settings) if journal is not None else None
     results = {} if log is None else {i: t[:trials] for i, t in log.done.items() if i < objects}
@@ -344,7 +396,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         return polys[i], i, len(results.get(i, [])), trials, seed, force, beyond
 
     if workers == 1 and todo:
-        _init_worker(method, policy_path, contour)
+        _init_worker(method, policy_path, contour, attempts)
         try:
             for i in todo:
                 finished(i, _object_trials(*job(i)))
@@ -353,7 +405,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     elif todo:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                  initializer=_init_worker,
-                                 initargs=(method, policy_path, contour)) as pool:
+                                 initargs=(method, policy_path, contour, attempts)) as pool:
             futures = {pool.submit(_object_trials, *job(i)): i for i in todo}
             for f in as_completed(futures):
                 finished(futures[f], f.result())
@@ -362,6 +414,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     res = summarise(method, flat, objects, trials, seed, force, workers,
                     time.monotonic() - t0, beyond)
     res["contour"] = contour if method == "planner" else "camera"
+    res["attempts"] = attempts
     res["resumed_trials"] = resumed
     return res
 
@@ -373,15 +426,21 @@ def summarise(method: str, results: list[Trial], objects: int, trials: int, seed
     n = len(results)
     held = sum(t.held for t in results)
     held_f = sum(t.held_5n for t in results)
+    any_, any_f = sum(t.held_any for t in results), sum(t.held_5n_any for t in results)
     times = np.array([t.planning_time_s for t in results if np.isfinite(t.planning_time_s)])
     return {
         "method": method, "objects": objects, "trials": trials, "grasps": n, "seed": seed,
         "force_n": force,
         "success_rate": held / n, "success_rate_5n": held_f / n,
         "successes": held, "successes_5n": held_f,
+        # the paper's criterion (lifted and still, however many pins touch)
+        "success_rate_any_contacts": any_ / n, "success_rate_5n_any_contacts": any_f / n,
+        "successes_any_contacts": any_, "successes_5n_any_contacts": any_f,
         "planning_time_s": float(times.mean()) if times.size else None,
         "planning_time_max_s": float(times.max()) if times.size else None,
         "planned_rate": sum(t.planned for t in results) / n,
+        "mean_attempts": sum(t.attempts for t in results) / n,
+        "successes_after_regrasp": sum(t.held and t.attempts > 1 for t in results),
         "by_force": [{"force_n": 0.0, "success_rate": held / n},
                      {"force_n": force, "success_rate": held_f / n}]
         + [{"force_n": f, "success_rate": sum(t.held_beyond[j] for t in results) / n}
@@ -410,8 +469,14 @@ def format_table(res: dict[str, Any]) -> str:
         lines.append(row(name, p["objects"], p["grasps"], p["success"], p["success_5n"],
                          p["planning_time_s"]))
     name = res["method"] + (" (true contour)" if res.get("contour") == "true" else "")
+    if res.get("attempts", 1) > 1:
+        name += f", <= {res['attempts']} closes"
     lines.append(row(f"ours: {name}", res["objects"], res["grasps"],
                      res["successes"], res["successes_5n"], res["planning_time_s"]))
+    if "successes_any_contacts" in res:
+        lines.append(row("  any contacts (paper's)", res["objects"], res["grasps"],
+                         res["successes_any_contacts"], res["successes_5n_any_contacts"],
+                         None))
     fails = ", ".join(f"{k} {v}" for k, v in sorted(res["failures"].items())) or "none"
     lines.append(f"failures by stage: {fails}; wall time {res['wall_s']:.0f} s "
                  f"({res['workers']} worker(s))")
@@ -422,7 +487,8 @@ def _cmd_table2(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
-              args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal)
+              args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal,
+              args.attempts)
     if out is not None:
         out.write_text(json.dumps(res, indent=1))
         if res["objects"] == 100 and res["trials"] >= 5:  # the full table: no more resuming
@@ -446,6 +512,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--beyond", type=float, nargs="+", default=(), metavar="F",
                    help="larger forces (N, increasing) applied after the 5 N push, for the "
                         "success-vs-disturbance curve")
+    p.add_argument("--attempts", type=int, default=1,
+                   help="closes per trial (default 1, the paper's protocol): after a close "
+                        "on which not all four pins touch, open, look and plan again")
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
     p.add_argument("--policy", help="policy zip for --method policy (default models/policy.zip)")

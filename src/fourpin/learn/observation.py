@@ -69,10 +69,12 @@ class Observer:
         self._table_grey = float(table.astype(float).mean())
         self._table = tuple(int(c) for c in table)
 
-    def __call__(self, rgb: np.ndarray) -> Observation:
+    def __call__(self, rgb: np.ndarray, turn: float = 0.0) -> Observation:
         """Return the observation of a camera image (module docstring).
 
-        Raises ValueError for a non-RGB-uint8 image or when no object is seen.
+        ``turn`` (rad, canonical only) turns {C} further about its origin: ``pi`` gives
+        the view with the principal axis' other sign (what a re-grasp tries). Raises
+        ValueError for a non-RGB-uint8 image or when no object is seen.
         """
         img = np.asarray(rgb)
         if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
@@ -87,6 +89,7 @@ class Observer:
         if not self.canonical:
             return Observation(self._resize(img), np.zeros(3), support_function(hull_v))
         u, v, theta = self._moments(w)
+        theta = float((theta + turn + np.pi) % (2 * np.pi) - np.pi)
         m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
         m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
         side = img.shape[1]

@@ -93,14 +93,17 @@ class GraspPolicy:
         a = self.model.policy._predict(z, deterministic=True)
         return np.clip(a.numpy()[0], -1.0, 1.0)
 
-    def plan(self, rgb: np.ndarray) -> PolicyGrasp:
+    def plan(self, rgb: np.ndarray, turn: float = 0.0) -> PolicyGrasp:
         """Plan the pre-grasp for the camera's top view ``rgb`` (uint8 RGB, camera size).
 
-        Raises ValueError for a bad image or (canonical observations) when it shows no
-        object.
+        ``turn`` (rad) turns the canonical frame the policy sees the object in
+        (:class:`~fourpin.learn.observation.Observer`): 0 is the view it was trained on;
+        ``pi`` sees the object from its other end and gives another grasp, for a re-grasp
+        after a failed close. Raises ValueError for a bad image or (canonical
+        observations) when it shows no object.
         """
         t0 = time.perf_counter()
-        ob = self.observer(rgb)
+        ob = self.observer(rgb, turn)
         p1, p2, r, gx, gy, gt = self.action_map.to_physical(self.act(ob.image), ob.support)
         pose = compose(ob.frame, (gx, gy, gt))
         q_open = self.spec.ranges["q"][1]

@@ -62,6 +62,7 @@ class GraspOutcome:
     pose: tuple[float, float, float]  # planned object pose in the executed {G}
     contacts: tuple[bool, ...]       # pins touching the object after closing
     lifted: bool                     # the object rose with the gripper
+    in_hand: bool                    # lifted and held within hold_threshold, any contacts
     q: float                         # m, palm distance measured after closing
     pose_in_gripper: tuple[float, float, float]  # object pose in {G} after closing
     pose_error: tuple[float, float]  # (m, rad) closed pose vs the planned pose
@@ -257,10 +258,11 @@ class GraspCell:
         return float(self.cfg["grasp"]["pin_tip_clearance"]) + self.spec.pin_length - h
 
     def execute_grasp(self, params: GripperParams, pose: tuple[float, float, float],
-                      frame: np.ndarray | None = None,
-                      max_effort: float | None = None) -> GraspOutcome:
+                      frame: np.ndarray | None = None, max_effort: float | None = None,
+                      lift_failed: bool = True) -> GraspOutcome:
         """Grasp the object: approach, set p1, p2, r, close q with the force limit, check
-        contacts, lift.
+        contacts, lift. ``lift_failed=False`` stops before the lift when not all pins touch
+        (the gripper stays closed where it is: :meth:`release` it to try again).
 
         ``pose`` (x, y, gamma) is the planned object pose in {G}; ``frame`` the world pose of
         the frame the planned polygon is expressed in: the spawned object's frame (default,
@@ -288,6 +290,11 @@ class GraspCell:
         q_meas = float(self.gripper.params().q)
         closed = self.object_pose_in_gripper()
         dpose = deviation(closed, np.asarray(pose, float))
+        if not lift_failed and not all(contacts):
+            return GraspOutcome(False, tuple(float(v) for v in params.as_array()),
+                                tuple(float(v) for v in pose), contacts, False, False, q_meas,
+                                tuple(float(v) for v in closed), dpose, (0.0, 0.0),
+                                "not all pins touch the object (not lifted)")
         z0 = frame_pose(self.world, obj)[2, 3]
         self.move_gripper(translation(0, 0, float(g["lift_height"])) @ t_grasp, straight=True)
         lifted_by = frame_pose(self.world, obj)[2, 3] - z0
@@ -295,15 +302,27 @@ class GraspCell:
         drift = deviation(after, closed)
         lifted = bool(lifted_by > 0.8 * float(g["lift_height"]))
         held = drift[0] < float(g["hold_threshold"])
-        success = bool(all(contacts) and lifted and held)
+        in_hand = bool(lifted and held)
+        success = bool(all(contacts) and in_hand)
         msg = ("grasped and lifted" if success else
                "not all pins touch the object" if not all(contacts) else
                "object did not follow the lift" if not lifted else "object slipped in the hand")
         if err > 0.002:
             msg += f" (arm reached the pre-grasp within {err * 1000:.1f} mm only)"
         return GraspOutcome(success, tuple(float(v) for v in params.as_array()),
-                            tuple(float(v) for v in pose), contacts, lifted, q_meas,
+                            tuple(float(v) for v in pose), contacts, lifted, in_hand, q_meas,
                             tuple(float(v) for v in closed), dpose, drift, msg)
+
+    def release(self) -> None:
+        """Open the palms to q_max where they are (p1, p2, r kept) and back the gripper
+        straight up by ``grasp.approach_height``, clear of the object: after a close that
+        is not lifted."""
+        g = self.cfg["grasp"]
+        p = self.gripper.target  # as commanded: measured spreads may sit a hair off range
+        self.gripper.command(self.open_params(p.p1, p.p2, p.r))
+        self.step(self.world.steps_for(float(g["close_time"])))
+        self.move_gripper(translation(0, 0, float(g["approach_height"])) @ self.gripper_pose(),
+                          straight=True)
 
     def _nearest_symmetric(self, params: GripperParams, pose: tuple[float, float, float],
                            frame: np.ndarray
