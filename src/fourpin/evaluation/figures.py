@@ -214,7 +214,7 @@ def disturbance_figure(path: Path, results: Path) -> dict[str, Any]:
         s = [100 * row["success_rate"] for row in t["by_force"]]
         ax.plot(f, s, "o-", c=c, label=_label(t))
         lowest = min(lowest, *s)
-        if "success_rate_any_contacts" in t:  # the paper's criterion, any number of pins
+        if "success_rate_any_contacts" in t and t.get("attempts", 1) == 1:  # paper's criterion
             ax.plot([0.0, t["force_n"]], [100 * t["success_rate_any_contacts"],
                                           100 * t["success_rate_5n_any_contacts"]],
                     "^:", c=c, label=f"{_label(t)}, any contacts")
@@ -223,7 +223,8 @@ def disturbance_figure(path: Path, results: Path) -> dict[str, Any]:
                 c=c, mfc="none", label=f"paper: {name}")
     ax.set_xlabel("disturbance force (N), random planar direction, 5 s")
     ax.set_ylabel("physical success (%)")
-    ax.set_ylim(max(0.0, 10 * np.floor(min(lowest, 84.0) / 10) - 10), 101)  # where the rows differ
+    # where the rows differ, with room for the legend below them
+    ax.set_ylim(max(0.0, 10 * np.floor(min(lowest, 84.0) / 10) - 20), 101)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     ax.set_title("Grasp success vs disturbance (Table 2 protocol)")
