@@ -290,22 +290,21 @@ class GraspCell:
         q_meas = float(self.gripper.params().q)
         closed = self.object_pose_in_gripper()
         dpose = deviation(closed, np.asarray(pose, float))
-        if not lift_failed and not all(contacts):
-            return GraspOutcome(False, tuple(float(v) for v in params.as_array()),
-                                tuple(float(v) for v in pose), contacts, False, False, q_meas,
-                                tuple(float(v) for v in closed), dpose, (0.0, 0.0),
-                                "not all pins touch the object (not lifted)")
-        z0 = frame_pose(self.world, obj)[2, 3]
-        self.move_gripper(translation(0, 0, float(g["lift_height"])) @ t_grasp, straight=True)
-        lifted_by = frame_pose(self.world, obj)[2, 3] - z0
-        after = self.object_pose_in_gripper()
-        drift = deviation(after, closed)
-        lifted = bool(lifted_by > 0.8 * float(g["lift_height"]))
-        held = drift[0] < float(g["hold_threshold"])
+        lift = lift_failed or all(contacts)
+        lifted, held, drift = False, False, (0.0, 0.0)
+        if lift:
+            z0 = frame_pose(self.world, obj)[2, 3]
+            self.move_gripper(translation(0, 0, float(g["lift_height"])) @ t_grasp,
+                              straight=True)
+            lifted_by = frame_pose(self.world, obj)[2, 3] - z0
+            drift = deviation(self.object_pose_in_gripper(), closed)
+            lifted = bool(lifted_by > 0.8 * float(g["lift_height"]))
+            held = drift[0] < float(g["hold_threshold"])
         in_hand = bool(lifted and held)
         success = bool(all(contacts) and in_hand)
         msg = ("grasped and lifted" if success else
-               "not all pins touch the object" if not all(contacts) else
+               "not all pins touch the object" + ("" if lift else " (not lifted)")
+               if not all(contacts) else
                "object did not follow the lift" if not lifted else "object slipped in the hand")
         if err > 0.002:
             msg += f" (arm reached the pre-grasp within {err * 1000:.1f} mm only)"
