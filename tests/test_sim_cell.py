@@ -100,21 +100,23 @@ def test_planned_grasp_is_executed_by_the_motors(cell):
     assert cell.disturb((5.0, 5.0), np.random.default_rng(0), duration=1.0)
 
 
-def test_grasp_of_nothing_fails_cleanly(cell):
+def _grasp_beside_the_cube(cell, **kwargs):
+    """Spawn the cube, close the gripper 0.14 m beside it: (outcome, the cube's spawn pose)."""
     cell.reset()
     cell.spawn_object("cube", (0.42, 0.1, 0.0))
-    frame = translation(0.52, -0.1, 0.04) @ FLIP_X  # 0.14 m beside the object
-    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame)
+    start = frame_pose(cell.world, cell.object)
+    frame = translation(0.52, -0.1, 0.04) @ FLIP_X
+    return cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame,
+                              **kwargs), start
+
+
+def test_grasp_of_nothing_fails_cleanly(cell):
+    out, _ = _grasp_beside_the_cube(cell)
     assert not out.success and not any(out.contacts) and not out.lifted and not out.in_hand
 
 
 def test_a_missed_close_is_released_without_a_lift(cell):
-    cell.reset()
-    cell.spawn_object("cube", (0.42, 0.1, 0.0))
-    start = frame_pose(cell.world, cell.object)
-    frame = translation(0.52, -0.1, 0.04) @ FLIP_X  # 0.14 m beside the object
-    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame,
-                             lift_failed=False)
+    out, start = _grasp_beside_the_cube(cell, lift_failed=False)
     assert not out.success and not out.lifted and "not lifted" in out.message
     closed_at = cell.gripper_pose()
     assert cell.gripper.params().q < 0.02                 # the palms closed on nothing

@@ -161,14 +161,9 @@ class Runner:
         ``REGRASP_TURNS`` (the planner plans the same way again).
         """
         if self.method == "planner":
-            from fourpin.planner import plan
             from fourpin.vision.contour import polygon_from_image
 
-            poly = polygon_from_image(rgb, self.cell.camera_model())
-            t0 = time.perf_counter()
-            g = plan(poly)
-            dt = time.perf_counter() - t0
-            return None if g is None else (g.params, g.pose, dt)
+            return _plan_polygon(polygon_from_image(rgb, self.cell.camera_model()))
         g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)])
         return g.params, _inverse_planar(g.grasp_in_view), float(g.planning_time_s)
 
@@ -245,17 +240,24 @@ class Runner:
         the camera, or (``contour`` "true") from ``poly`` in the object's own frame (None:
         where the object is when the grasp is executed). ValueError when vision fails."""
         if self.contour == "true":
-            from fourpin.planner import plan
-
-            t0 = time.perf_counter()
-            g = plan(poly)
-            return (None if g is None else (g.params, g.pose, time.perf_counter() - t0)), None
+            return _plan_polygon(poly), None
         self.cell.move_to_view(*self._locate())
         return self._plan(self.cell.camera_image(), attempt), self.cell.view_frame()
 
     def close(self) -> None:
         """Release the cell."""
         self.cell.close()
+
+
+def _plan_polygon(poly: np.ndarray) -> tuple[Any, tuple[float, float, float], float] | None:
+    """(params, pose of the polygon's frame in {G}, planning time s) of the synthetic
+    planner's grasp of ``poly``, or None when it finds none."""
+    from fourpin.planner import plan
+
+    t0 = time.perf_counter()
+    g = plan(poly)
+    dt = time.perf_counter() - t0
+    return None if g is None else (g.params, g.pose, dt)
 
 
 def _inverse_planar(pose: tuple[float, float, float]) -> tuple[float, float, float]:
