@@ -10,7 +10,7 @@ SHELL := /bin/bash
 ENV := set +u; . ./env.sh; set -u;
 # A per-run ROS domain keeps concurrent runs apart; discovery stays on loopback (env.sh).
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
-PACKAGES := fourpin_msgs fourpin_sim fourpin_gqs fourpin_policy
+PACKAGES := fourpin_msgs fourpin_ros fourpin_sim fourpin_gqs fourpin_policy
 
 .PHONY: setup demo test test-core test-ros lint bench lock clean distclean
 

@@ -1,10 +1,13 @@
 """
-Benchmark of the learned policy's planning time, image in -> pre-grasp out (JSON).
+Benchmark of the learned method's planning time, image in -> pre-grasp out (JSON).
 
 Loads the shipped policy (``models/policy.zip`` + ``models/vae.pt``), renders top views of
-held-out objects (``random_objects.test_set``) with the configured camera and prints one
-JSON object: ``plan_ms`` p50/p99/mean/max of ``GraspPolicy.plan`` over ``--calls`` calls
-(target < 20 ms per grasp), the torch thread count and the image size.
+validation objects (``random_objects.validation_set``) with the configured camera and
+prints one JSON object: ``plan_ms`` p50/p99/mean/max of ``GraspPolicy.plan`` (the learned
+method: proposals aimed at their valleys; target: median < 20 ms per grasp) and
+``plain_plan_ms`` of ``plan(aim=False)`` (the plain VAE+PPO policy) over ``--calls``
+calls, the grasps' sources (aimed, planner fallback, plain), the torch thread count
+and the image size.
 
 Usage: ``python bench/bench_policy.py [--calls 500] [--threads 1]``.
 """
@@ -20,7 +23,7 @@ import torch
 from fourpin import config
 from fourpin.learn.dataset import make_renderer, sample_view_poses
 from fourpin.learn.policy import GraspPolicy
-from fourpin.random_objects import test_set
+from fourpin.random_objects import validation_set
 
 
 def main() -> None:
@@ -32,18 +35,28 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     cfg = config.load("learn")
     policy = GraspPolicy.load(None, cfg)
-    polys = test_set(20)
+    polys = validation_set(20)
     rng = np.random.default_rng(0)
     ids = rng.integers(0, len(polys), args.calls)
     poses = sample_view_poses(polys, ids, cfg["view"], rng)
     render = make_renderer(cfg["dataset"]["renderer"])
     images = [render(polys[i], p) for i, p in zip(ids, poses, strict=True)]
     policy.plan(images[0])  # warm-up
-    ms = np.array([policy.plan(img).planning_time_s for img in images]) * 1e3
-    print(json.dumps({"plan_ms": {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
-                                  "mean": float(ms.mean()), "max": float(ms.max())},
+    aimed = [policy.plan(img) for img in images]
+    plain = [policy.plan(img, aim=False) for img in images]
+    print(json.dumps({"plan_ms": _stats([g.planning_time_s for g in aimed]),
+                      "plain_plan_ms": _stats([g.planning_time_s for g in plain]),
+                      "sources": {k: sum(g.source == k for g in aimed)
+                                  for k in ("aimed", "planner", "plain")},
                       "calls": args.calls, "threads": args.threads,
                       "image": list(images[0].shape)}))
+
+
+def _stats(seconds: list[float]) -> dict[str, float]:
+    """p50, p99, mean and max in ms."""
+    ms = np.array(seconds) * 1e3
+    return {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
+            "mean": float(ms.mean()), "max": float(ms.max())}
 
 
 if __name__ == "__main__":

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from fourpin_gqs.conversions import msg_to_image
-from fourpin_gqs.processes import Processes
+from fourpin_ros.conversions import msg_to_image
+from fourpin_ros.processes import Processes, spin_until_done
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -41,8 +41,7 @@ from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 def wait_future(node: Node, future: Any, timeout: float) -> Any:
     """Spin ``node``'s executor until ``future`` is done; TimeoutError after ``timeout`` s."""
-    node.executor.spin_until_future_complete(future, timeout_sec=timeout)
-    if not future.done():
+    if not spin_until_done(node.executor, future, timeout):
         raise TimeoutError(f'no answer within {timeout} s')
     return future.result()
 

@@ -97,3 +97,21 @@ ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 
 evaluate:
   poses_per_object: 5           # random view poses per held-out object
   seed: 4
+
+# The learned method's aim (fourpin.learn.policy.GraspPolicy.plan): the actor proposes a
+# setting (p1, p2, r) in each turn of the canonical frame; the deepest verified
+# form-closure valley over them, on the contour seen in the same image
+# (fourpin.planner.aim), is where the grasp goes. Chosen on validation objects
+# (docs/learning.md, "Aiming at the valley bottom").
+aim:
+  turns: [0.0]                      # rad, added to the canonical frame's angle
+  # m: a shallower best valley asks for the fallback proposals too (validation views,
+  # closed at the aimed pose on the frictionless rig: 83 % certified below 1 mm, 99 % above)
+  good_depth: 0.001
+  # rad, proposed in only where `turns` gave no good valley (the planning time's tail)
+  fallback_turns: [3.141592653589793, 0.1, -0.1, 3.241592653589793, 3.041592653589793,
+                   1.5707963267948966, -1.5707963267948966]
+  gamma_step_deg: 2.0               # silhouette tables of the seen contour (coarser than
+  du: 0.0005                        # the planner's 1 deg x 0.25 mm: the search is local)
+  # where no proposal has a valley at all, the synthetic planner searches the seen contour
+  planner_fallback: true

@@ -22,6 +22,9 @@ colours:
 random:
   training_seed_start: 0
   test_seed_start: 1000000
+  validation_seed_start: 2000000   # mixed families: for choosing methods and settings
+  test2_seed_start: 3000000        # a second, untouched mixed test set
+  family_seed_start: 4000000       # held-out family k: family_seed_start + 100000 k + i
   size: [0.035, 0.070]   # m, range of the largest extent (hull diameter)
   max_vertices: 64       # GQS cost grows with the edge count
   min_feature: 0.006     # m (the pin diameter): thinner parts and narrower notches are removed

@@ -23,4 +23,5 @@ planner:
   candidates: 24          # coarse minima refined exactly and tested for closure
   refine_rounds: 2        # (p1, p2, r) local refinement rounds around the best grasp
   min_depth: 0.0002       # m, a planned grasp's valley must be at least this deep
+  aim_candidates: 4       # planner.aim: coarse candidates refined per given setting
   exact_tol: 1.0e-6       # m, a planned grasp's pins touch to within this

@@ -91,3 +91,21 @@ disturbance:                # Table 1 prototype experiment (paper Sec. 4.2)
   placement_noise: [0.0005, 0.0087]   # (m, rad) std of the manual placement (0.5 mm, 0.5 deg)
   threshold_position: 0.002           # m, success: pose relative to {G} moved less than this
   threshold_angle: 0.0349             # rad (2 deg)
+
+# Certified form closure (fourpin.sim.push.certify): where the physics left a grasp, the
+# pins, the object and its supports go to friction.near_zero and the object's weight is
+# cancelled at its centre of mass; it must then stay within the disturbance thresholds
+# under a push at the centre of mass and one off it, and the contacts reached must be a
+# first-order form closure (Trinkle's LP). Friction alone holds ~12 N here (pin mu 0.3,
+# 2 x 20 N squeeze), so a 5 N push with friction cannot tell form from friction.
+certification:
+  force: 5.0                # N, each push (constant, random planar direction)
+  duration: 5.0             # s per push
+  max_offset: 0.015         # m, the second push acts up to this far from the CoM (a torque)
+  # the frictionless support along z that carries the weight: a critically damped spring
+  # of this natural frequency (stable at the 2 ms step for any object mass)
+  support_frequency: 100.0  # rad/s
+  # s of quasi-static settling (velocities zeroed) after the contacts are rebuilt with the
+  # changed friction: a rebuilt contact set kicks a wedged tip out otherwise (measured:
+  # the star's planner grasp, frictionless from the start, 6.5 mm without it, 0.15 mm with)
+  recontact_time: 0.1

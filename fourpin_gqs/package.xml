@@ -15,6 +15,7 @@
     for the embedded environment).
   -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>fourpin_ros</exec_depend>
   <exec_depend>fourpin_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -6,6 +6,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GripperCommand.msg"
@@ -16,7 +17,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SpawnObject.srv"
   "srv/Disturb.srv"
   "srv/ExecuteGrasp.srv"
-  DEPENDENCIES geometry_msgs sensor_msgs std_msgs
+  "action/ExecuteGrasp.action"
+  DEPENDENCIES action_msgs geometry_msgs sensor_msgs std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -4,8 +4,9 @@
   <name>fourpin_msgs</name>
   <version>0.1.0</version>
   <description>
-    Messages and services of the fourpin grasping cell: gripper commands, grasps and
-    grasp results, and the services of the GQS, planner and simulation nodes.
+    Messages, services and the action of the fourpin grasping cell: gripper commands,
+    grasps and grasp results, the services of the GQS, planner and simulation nodes, and
+    the grasp action of grasp_node.
   </description>
   <maintainer email="fourpin@example.com">fourpin developers</maintainer>
   <license>Apache-2.0</license>
@@ -13,6 +14,7 @@
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>action_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>std_msgs</depend>

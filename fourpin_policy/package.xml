@@ -16,7 +16,8 @@
   -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>fourpin_msgs</exec_depend>
-  <!-- grasp_cell starts sim_node and gqs_node and uses fourpin_gqs.processes -->
+  <!-- grasp_cell starts sim_node and gqs_node (fourpin_ros.processes) -->
+  <exec_depend>fourpin_ros</exec_depend>
   <exec_depend>fourpin_sim</exec_depend>
   <exec_depend>fourpin_gqs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -23,8 +23,8 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <!-- sim_node uses fourpin_gqs.conversions (Image, CameraInfo, Polygon) -->
-  <exec_depend>fourpin_gqs</exec_depend>
+  <!-- the shared rclpy helpers (conversions, the node main) -->
+  <exec_depend>fourpin_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

@@ -113,3 +113,29 @@ def test_more_contacts_by_lp_and_bad_input():
         wrench_matrix(SQUARE_PTS, np.zeros((4, 2)))
     with pytest.raises(ValueError, match="method"):
         is_form_closure(SQUARE_PTS, SQUARE_NRM, "magic")
+
+
+def test_pins_at_reported_contacts():
+    """pins_form_closure: disc normals at the boundary points nearest the reported ones."""
+    from fourpin import shapes
+    from fourpin.closure import pins_form_closure
+    from fourpin.planner import plan
+
+    cube = shapes.get("cube")                                  # 40 mm square
+    rho = 0.003
+    parallel = np.array([[-0.01, 0.02 + rho], [0.01, 0.02 + rho],
+                         [-0.01, -0.02 - rho], [0.01, -0.02 - rho]])
+    # touching reported slightly inside and off the faces (penetration, noise): no closure
+    assert not pins_form_closure(cube, parallel, parallel * [1.0, 0.86] + [1e-5, 0.0])
+    g = plan(cube)
+    touches = g.pins + 1e-5
+    assert pins_form_closure(cube, g.pins, touches)
+    assert not pins_form_closure(cube, g.pins, touches[:3])    # three contacts never close
+    # pins in the four inner corners of the H's notches touch two edges each: reported
+    # on the notch floors only they cannot stop a slide along x, on the walls too they can
+    h = shapes.get("H")
+    pins = np.array([[sx * (0.011 - rho), sy * (0.006 + rho)] for sx in (-1, 1) for sy in (-1, 1)])
+    floors = pins * [1.0, 0.006 / (0.006 + rho)]
+    walls = pins * [0.011 / (0.011 - rho), 1.0]
+    assert not pins_form_closure(h, pins, floors)
+    assert pins_form_closure(h, pins, np.vstack([floors, walls]))

@@ -104,3 +104,28 @@ def test_plan_json_and_scorer_reuse():
     assert js["pin_radius"] == RHO and js["form_closure"] is True
     ev = sc.evaluate(g.params, g.pose)
     assert ev.gqs == pytest.approx(g.gqs) and ev.form_closure
+
+
+def test_aim_reaches_a_verified_valley_bottom_of_the_given_settings():
+    """aim: the planner's verification on given (p1, p2, r) only, e.g. a policy's proposals."""
+    from fourpin.planner import aim
+
+    for poly in (shapes.get("H"), *random_objects.test_set(3)):
+        g = plan(poly)
+        p = g.params
+        near = np.array([[p.p1 * 1.05, p.p2 * 0.95, p.r], [p.p2, p.p1, -p.r]])  # + its twin
+        a = aim(poly, near)
+        assert a is not None and a.form_closure and np.isnan(a.gqs)
+        assert (a.params.p1, a.params.p2, a.params.r) in {tuple(s) for s in near}
+        assert a.depth >= 0.0002
+        ok, why = independent_check(poly, a)
+        assert ok, why
+
+
+def test_aim_finds_nothing_where_the_settings_have_no_closure():
+    from fourpin.planner import aim
+
+    th = np.linspace(0, 2 * np.pi, 96, endpoint=False)
+    assert aim(0.03 * np.c_[np.cos(th), np.sin(th)], np.array([[0.03, 0.03, 0.0]])) is None
+    # two pins per palm wider than the square: the palms close on its edges only
+    assert aim(shapes.get("cube"), np.array([[0.08, 0.08, 0.0]])) is None

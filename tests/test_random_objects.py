@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import pytest
 import shapely
@@ -91,3 +93,162 @@ def test_family_mix_in_the_test_set():
 def test_unknown_family_refused():
     with pytest.raises(ValueError, match="blob, rects, convex, notched"):
         R.generate(0, "spiral")
+
+
+# sha256 of the float64 vertex bytes of generate(0..3) (mixed) and generate(0..3, family),
+# recorded before the held-out families were added: training and test sets, and every
+# dataset built from them, depend on these draws staying bit-identical.
+_OLD_FINGERPRINTS = {
+    None: "3d1d2af62b97e435dacc36a40499720faed4c12cb3164eb69f83e13e253cb38b",
+    "blob": "ea02c7d4a9d993c6e8f342767e2dee05aec7c84b5b5419de572f5ac0e81c99d1",
+    "rects": "9c1dac37904760aa46fe780b0d1abb33ad5fbb0c97d4cc5558130010c20417f4",
+    "convex": "af432864e583be685499b9570b6d51f32a1c409c8243242c25e4545635801530",
+    "notched": "cd5f55de5773745e305344d17745caccf98228561107f06eaf52a3a9fb7ba562",
+}
+
+
+@pytest.mark.parametrize("family", list(_OLD_FINGERPRINTS))
+def test_mixed_families_unchanged(family):
+    h = hashlib.sha256()
+    for seed in range(4):
+        h.update(np.ascontiguousarray(R.generate(seed, family)).tobytes())
+    assert h.hexdigest() == _OLD_FINGERPRINTS[family]
+
+
+def test_family_tuples():
+    assert R.FAMILIES == ("blob", "rects", "convex", "notched")
+    assert R.ALL_FAMILIES == R.FAMILIES + R.HELD_OUT_FAMILIES
+    assert set(R.HELD_OUT_FAMILIES) == {"few_vertex", "bar", "bracket", "key", "star_polygon"}
+    with pytest.raises(ValueError, match=", ".join(R.ALL_FAMILIES)):
+        R.generate(0, "spiral")
+
+
+def _neck(v: np.ndarray, r: float) -> bool:
+    """True when eroding by ``r`` leaves one piece (no neck thinner than 2 r)."""
+    e = shapely.Polygon(v).buffer(-r)
+    return isinstance(e, shapely.Polygon) and not e.is_empty
+
+
+@pytest.mark.parametrize("family", R.HELD_OUT_FAMILIES)
+def test_held_out_family_deterministic_and_valid(family):
+    cfg = config.load("objects")["random"]
+    lo, hi = cfg["size"]
+    e = cfg["min_feature"] / 2
+    for seed in range(5):
+        v = R.generate(seed, family)
+        np.testing.assert_array_equal(v, R.generate(seed, family))
+        np.testing.assert_array_equal(P.as_polygon(v), v)
+        np.testing.assert_allclose(P.centroid(v), 0.0, atol=1e-12)
+        assert 3 <= len(v) <= cfg["max_vertices"]
+        assert P.span_orientations(v).size > 0
+        s = shapely.Polygon(v)
+        hull = np.asarray(s.convex_hull.exterior.coords)
+        assert lo - 1e-9 <= np.max(np.linalg.norm(hull[:, None] - hull[None], axis=-1)) <= hi + 1e-9
+        # features a pin can feel: opening and closing by the pin diameter change nothing
+        # (areas: the opening lies inside, the closing around; GEOS overlays of exactly
+        # coincident edges are not reliable)
+        opened = s.buffer(-e, join_style="mitre").buffer(e, join_style="mitre")
+        closed = s.buffer(e, join_style="mitre").buffer(-e, join_style="mitre")
+        assert opened.area > (1 - 1e-3) * s.area and closed.area < (1 + 1e-3) * s.area
+        assert _neck(v, 0.99 * e)
+    assert not np.array_equal(R.generate(0, family), R.generate(1, family))
+
+
+def test_held_out_families_look_like_their_description():
+    for seed in range(10):
+        fv = R.generate(seed, "few_vertex")              # convex, 3 to 6 corners
+        s = shapely.Polygon(fv)
+        assert 3 <= len(fv) <= 6 and s.convex_hull.area == pytest.approx(s.area, rel=1e-9)
+        bar = R.generate(seed, "bar")                    # long, >= 8 mm wide
+        rect = np.asarray(shapely.Polygon(bar).minimum_rotated_rectangle.exterior.coords)
+        sides = sorted(np.linalg.norm(np.diff(rect[:3], axis=0), axis=1))
+        assert 2.8 <= sides[1] / sides[0] <= 7.2 and P.min_width(bar) >= 0.008
+        br = R.generate(seed, "bracket")                 # right angles, walls >= 6 mm
+        e = np.roll(br, -1, axis=0) - br
+        cos = np.einsum("ij,ij->i", e, np.roll(e, -1, axis=0))
+        np.testing.assert_allclose(cos / np.linalg.norm(e, axis=1) ** 2, 0.0, atol=1e-6)
+        assert _neck(br, 0.003) and not _is_convex(br)
+        assert not _is_convex(R.generate(seed, "key"))   # bow, shank and teeth / head
+        star = R.generate(seed, "star_polygon")          # a k-fold rotation symmetry
+        sp = shapely.Polygon(star)
+        assert any(sp.symmetric_difference(shapely.Polygon(P.rotate(star, 2 * np.pi / k)))
+                   .area < 1e-3 * sp.area for k in range(3, 9))
+
+
+def _is_convex(v: np.ndarray) -> bool:
+    s = shapely.Polygon(v)
+    return s.convex_hull.area < (1 + 1e-9) * s.area
+
+
+@pytest.mark.parametrize("family", R.HELD_OUT_FAMILIES)
+def test_planner_grasps_held_out_families(family):
+    from fourpin.planner import plan
+
+    for v in R.family_set(family, 3):
+        assert plan(v) is not None
+
+
+def test_new_sets_deterministic_and_from_their_seeds():
+    cfg = config.load("objects")["random"]
+    np.testing.assert_array_equal(R.validation_set(3)[2],
+                                  R.generate(cfg["validation_seed_start"] + 2))
+    np.testing.assert_array_equal(R.test2_set(3)[1], R.generate(cfg["test2_seed_start"] + 1))
+    for k, f in enumerate(R.HELD_OUT_FAMILIES):
+        np.testing.assert_array_equal(
+            R.family_set(f, 2)[1], R.generate(cfg["family_seed_start"] + 100000 * k + 1, f))
+    a = R.validation_set(2)
+    a[0][:] = 0.0                                        # the caller's copy
+    assert P.area(R.validation_set(1)[0]) > 0
+    b = R.family_set("key", 2)
+    b[0][:] = 0.0
+    assert P.area(R.family_set("key", 1)[0]) > 0
+
+
+def test_sets_disjoint():
+    sets = {name: R.object_set(name, 10) for name in R.SET_NAMES if name != "families"}
+    polys = [(name, i, shapely.Polygon(v)) for name, vs in sets.items()
+             for i, v in enumerate(vs)]
+    for i, (na, ia, pa) in enumerate(polys):
+        for nb, ib, pb in polys[i + 1:]:
+            assert pa.symmetric_difference(pb).area > 1e-5, (na, ia, nb, ib)
+
+
+def test_object_set_names():
+    assert R.SET_NAMES[:4] == ("test", "test2", "validation", "training")
+    assert R.SET_NAMES[4:] == ("families", *(f"family:{f}" for f in R.HELD_OUT_FAMILIES))
+    for name, fn in (("test", R.test_set), ("test2", R.test2_set),
+                     ("validation", R.validation_set), ("training", R.training_set)):
+        for x, y in zip(R.object_set(name, 2), fn(2), strict=True):
+            np.testing.assert_array_equal(x, y)
+    for x, y in zip(R.object_set("family:bar", 2), R.family_set("bar", 2), strict=True):
+        np.testing.assert_array_equal(x, y)
+    for bad in ("tests", "family:blob", "family:", "bar"):
+        with pytest.raises(ValueError, match="validation, training, families, family:"):
+            R.object_set(bad, 1)
+    with pytest.raises(ValueError, match="few_vertex, bar, bracket, key, star_polygon"):
+        R.family_set("blob")
+
+
+def test_sets_may_not_reach_other_sets_seeds():
+    with pytest.raises(ValueError, match="'test' set"):
+        R.training_set(1_000_001)
+    with pytest.raises(ValueError, match="'validation' set"):
+        R.test_set(1_000_001)
+    with pytest.raises(ValueError, match="'test2' set"):
+        R.object_set("validation", 1_000_001)
+    with pytest.raises(ValueError, match="'family:few_vertex' set"):
+        R.test2_set(1_000_001)
+    with pytest.raises(ValueError, match="'family:bar' set"):
+        R.family_set("few_vertex", 100_001)
+    with pytest.raises(ValueError, match="'family:star_polygon' set"):
+        R.family_set("key", 100_001)
+
+
+def test_the_families_set_takes_the_held_out_families_in_turn() -> None:
+    k = len(R.HELD_OUT_FAMILIES)
+    objs = R.object_set("families", 2 * k + 1)
+    for i, poly in enumerate(objs):
+        family = R.family_of("families", i)
+        assert family == R.HELD_OUT_FAMILIES[i % k]
+        np.testing.assert_array_equal(poly, R.family_set(family, i // k + 1)[i // k])
+    assert R.family_of("test", 3) is None and R.family_of("family:bar", 3) == "bar"

@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fourpin import shapes
+from fourpin import kinematics, shapes
+from fourpin.frames import FLIP_X, translation
 from fourpin.gripper import GripperParams
 from fourpin.planner import plan
-from fourpin.sim import ur5e
 from fourpin.sim.cell import JOINT_NAMES, GraspCell
 from fourpin.sim.objects import frame_pose
-from fourpin.sim.pybullet_world import FLIP_X, translation
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +22,7 @@ def cell():
 
 def test_joint_state_order_is_the_contracts(cell):
     js = cell.joint_state()
-    assert js.names[:6] == ur5e.JOINT_NAMES == (
+    assert js.names[:6] == kinematics.JOINT_NAMES == (
         "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
         "wrist_2_joint", "wrist_3_joint")
     assert js.names == JOINT_NAMES
@@ -34,7 +33,7 @@ def test_follow_trajectory_reaches_its_last_point(cell):
     cell.reset()
     q0 = cell.arm.joint_positions()
     goal = q0 + np.array([0.2, -0.1, 0.15, 0.1, -0.2, 0.3])
-    names = list(reversed(ur5e.JOINT_NAMES))  # any order, as in a JointTrajectory
+    names = list(reversed(kinematics.JOINT_NAMES))  # any order, as in a JointTrajectory
     cell.follow_trajectory(names, np.array([0.5, 1.0]),
                            np.array([((q0 + goal) / 2)[::-1], goal[::-1]]))
     cell.step(cell.world.steps_for(1.5))
@@ -47,7 +46,7 @@ def test_follow_trajectory_rejects_bad_input(cell):
     with pytest.raises(ValueError, match="six UR5e joints"):
         cell.follow_trajectory(["elbow_joint"], np.array([1.0]), np.array([[0.0]]))
     with pytest.raises(ValueError, match="speed"):  # 1 rad in 0.1 s
-        cell.follow_trajectory(ur5e.JOINT_NAMES, np.array([0.1]), (q0 + 1.0)[None])
+        cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.1]), (q0 + 1.0)[None])
 
 
 def test_gripper_command_is_reached_and_validated(cell):
@@ -98,6 +97,20 @@ def test_planned_grasp_is_executed_by_the_motors(cell):
     assert end[2, 3] - start[2, 3] == pytest.approx(cell.cfg["grasp"]["lift_height"], abs=5e-3)
     assert np.hypot(*(end[:2, 3] - start[:2, 3])) < 5e-3
     assert cell.disturb((5.0, 5.0), np.random.default_rng(0), duration=1.0)
+    held_at = cell.object_pose_in_gripper()
+    c = cell.certify(np.random.default_rng(1))
+    assert c.certified and c.form_closure, c
+    np.testing.assert_allclose(cell.object_pose_in_gripper(), held_at, atol=1e-9)  # untouched
+
+
+def test_a_friction_grasp_on_parallel_edges_is_lifted_but_not_certified(cell):
+    """Negative control in the cell: two pins on each of two parallel edges of the cube."""
+    cell.reset()
+    cell.spawn_object("cube", (0.47, -0.04, 0.0))
+    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0))
+    assert out.success and all(out.contacts), out.message   # four pins, lifted, held
+    c = cell.certify(np.random.default_rng(0))
+    assert not c.certified and not c.form_closure
 
 
 def _grasp_beside_the_cube(cell, **kwargs):

@@ -1,4 +1,5 @@
-"""The Table 1 rig: planned form closure holds under 5 N without friction, non-closure slips."""
+"""The Table 1 rig: planned form closure holds under 5 N without friction, non-closure slips;
+the certification tells form closure from a friction grasp."""
 
 from __future__ import annotations
 
@@ -80,3 +81,42 @@ def test_close_on_from_fully_open_palms_reaches_the_planned_closure(cube_plan):
         assert missed.q == pytest.approx(rig.spec.ranges["q"][0], abs=1e-3)
     finally:
         rig.close()
+
+
+def test_a_planner_grasp_is_certified_from_a_friction_close():
+    """Planner control: closed with friction, then judged without it."""
+    rig = DisturbanceRig()
+    try:
+        for name in ("H", "cube"):
+            g = plan(shapes.get(name))
+            r = rig.trial(shapes.get(name), g.params, g.pose, (5.0, 5.0),
+                          np.random.default_rng(4))
+            c = r.certification
+            assert r.held and r.certified, c
+            assert c.form_closure and all(c.touching)
+            assert len(c.pushes) == 2 and c.pushes[1].offset != (0.0, 0.0)  # off the CoM
+            assert np.hypot(*c.pushes[1].offset) <= rig.cfg["certification"]["max_offset"]
+            assert all(np.hypot(*p.force) == pytest.approx(5.0) for p in c.pushes)
+    finally:
+        rig.close()
+
+
+def test_four_pins_on_two_parallel_edges_hold_by_friction_but_are_not_certified():
+    """Negative control: four pins touch and friction holds it, but it is no form closure."""
+    rig = DisturbanceRig()
+    try:
+        bad = GripperParams(0.02, 0.02, 0.046, 0.0)
+        for seed in range(3):
+            r = rig.trial(shapes.get("cube"), bad, (0.0, 0.0, 0.0), (0.0, 0.0),
+                          np.random.default_rng(seed))
+            assert all(r.contacts) and r.held           # the old criteria pass it
+            assert not r.certified and not r.certification.form_closure
+    finally:
+        rig.close()
+
+
+def test_certification_needs_a_frictionless_rig(rig, cube_plan):
+    assert rig.certifier() is rig
+    with pytest.raises(ValueError, match="near_zero"):
+        DisturbanceRig().certify(shapes.get("cube"), cube_plan.params, cube_plan.pose,
+                                 np.random.default_rng(0))

@@ -9,10 +9,10 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from fourpin import config
-from fourpin.gripper import GripperParams, pins_from_params
+from fourpin import config, kinematics
+from fourpin.gripper import GripperParams, params_from_joints, pins_from_params
 from fourpin.sim import ur5e
-from fourpin.sim.gripper import FourPinGripper, params_from_joints
+from fourpin.sim.gripper import FourPinGripper
 from fourpin.sim.pybullet_world import URDF_DIR, World
 
 NAMES = ("ur5e", "fourpin_gripper", "ur5e_fourpin")
@@ -46,8 +46,9 @@ def test_urdf_loads(world, name):
 def test_ur5e_joint_names_limits_and_masses():
     root = ET.parse(URDF_DIR / "ur5e.urdf").getroot()
     joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") == "revolute"}
-    assert tuple(joints) == ur5e.JOINT_NAMES
-    for (name, j), effort, lim in zip(joints.items(), ur5e.EFFORT, ur5e.LIMITS, strict=True):
+    assert tuple(joints) == kinematics.JOINT_NAMES
+    for (name, j), effort, lim in zip(joints.items(), kinematics.EFFORT, kinematics.LIMITS,
+                                      strict=True):
         limit = j.find("limit")
         assert float(limit.get("effort")) == effort
         assert float(limit.get("velocity")) == pytest.approx(np.pi, abs=1e-3)
@@ -62,9 +63,9 @@ def test_fk_of_urdf_matches_dh(world):
     arm = ur5e.UR5e(world.client, body, np.eye(4))
     rng = np.random.default_rng(1)
     for _ in range(20):
-        q = rng.uniform(-ur5e.LIMITS, ur5e.LIMITS)
+        q = rng.uniform(-kinematics.LIMITS, kinematics.LIMITS)
         arm.reset(q)
-        t_pb, t_dh = arm.flange_pose(), ur5e.forward_kinematics(q)
+        t_pb, t_dh = arm.flange_pose(), kinematics.forward_kinematics(q)
         assert np.linalg.norm(t_pb[:3, 3] - t_dh[:3, 3]) < 1e-4  # 0.1 mm
         assert np.abs(t_pb[:3, :3] - t_dh[:3, :3]).max() < 1e-5
 
@@ -74,10 +75,10 @@ def test_ik_reaches_random_targets_within_1mm(world):
     arm = ur5e.UR5e(world.client, body, np.eye(4))
     rng = np.random.default_rng(2)
     for _ in range(20):
-        target = ur5e.forward_kinematics(rng.uniform(-np.pi, np.pi, 6))
-        q = ur5e.inverse_kinematics(target, seed=rng.uniform(-np.pi, np.pi, 6))
+        target = kinematics.forward_kinematics(rng.uniform(-np.pi, np.pi, 6))
+        q = kinematics.inverse_kinematics(target, seed=rng.uniform(-np.pi, np.pi, 6))
         arm.reset(q)  # check in the physics engine, not only in the DH model
-        dp, dr = ur5e.pose_error(arm.flange_pose(), target)
+        dp, dr = kinematics.pose_error(arm.flange_pose(), target)
         assert dp < 1e-3 and dr < 1e-3
 
 
@@ -85,7 +86,7 @@ def test_ik_refuses_an_unreachable_pose():
     target = np.eye(4)
     target[:3, 3] = (2.0, 0.0, 0.3)
     with pytest.raises(ValueError, match="reach"):
-        ur5e.inverse_kinematics(target)
+        kinematics.inverse_kinematics(target)
 
 
 def test_gripper_joints_realise_eq1(world):

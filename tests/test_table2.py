@@ -6,11 +6,9 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from fourpin import cli
-from fourpin import polygon as P
 from fourpin.evaluation import table2
 from fourpin.evaluation.table2 import PAPER_ROWS, Trial, format_table, summarise
 
@@ -69,18 +67,11 @@ def test_format_table_shows_paper_rows_beside_ours() -> None:
     assert PAPER_ROWS["paper VAE+PPO"]["success_rate_5n"] == 0.848
 
 
-@pytest.mark.parametrize("pose", [(0.01, -0.02, 0.7), (-0.03, 0.005, -2.9), (0.0, 0.0, 0.0)])
-def test_inverse_planar_undoes_the_pose(pose: tuple[float, float, float]) -> None:
-    pts = np.array([[0.01, 0.0], [0.0, 0.02], [-0.015, 0.004]])
-    there = P.transform(pts, *pose)
-    np.testing.assert_allclose(P.transform(there, *table2._inverse_planar(pose)), pts,
-                               atol=1e-15)
-
-
 @pytest.mark.parametrize("kwargs, match", [
     ({"method": "oracle"}, "method"),
     ({"objects": 0}, "objects"),
-    ({"objects": 101}, "objects"),
+    ({"objects": 1001}, "objects"),
+    ({"object_set": "tests"}, "object set"),
     ({"trials": 0}, "trials"),
     ({"force": -1.0}, "force"),
     ({"force": math.nan}, "force"),
@@ -144,8 +135,8 @@ def test_tiny_policy_run_with_the_shipped_policy() -> None:
 def test_policy_regrasps_after_a_close_that_misses_a_pin() -> None:
     from fourpin.random_objects import test_set
 
-    # test object 96: the shipped policy's first close misses a pin in all five trials
-    runner = table2.Runner("policy", attempts=2)
+    # test object 96: the plain policy's first close misses a pin in all five trials
+    runner = table2.Runner("plain_policy", attempts=2)
     try:
         t = runner.trial(test_set(97)[96], 96, 2, 0, 5.0)
     finally:

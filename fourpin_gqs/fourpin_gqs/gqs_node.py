@@ -10,7 +10,6 @@ query is a lookup. Invalid requests answer ``success: false`` with the reason.
 from __future__ import annotations
 
 import hashlib
-import sys
 import time
 import traceback
 from collections import OrderedDict
@@ -18,10 +17,16 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import rclpy
+from fourpin_ros.conversions import (
+    all_finite,
+    grasp_to_msg,
+    msg_to_image,
+    msg_to_polygon,
+    points_to_msgs,
+    polygon_key,
+)
+from fourpin_ros.node import run_node
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -33,13 +38,6 @@ from fourpin.gripper import GripperParams
 from fourpin.planner import plan
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
-from fourpin_gqs.conversions import (
-    all_finite,
-    grasp_to_msg,
-    msg_to_image,
-    msg_to_polygon,
-    points_to_msgs,
-)
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
 
@@ -67,11 +65,6 @@ class LruCache:
         return len(self._items)
 
 
-def polygon_key(poly: np.ndarray) -> str:
-    """Hash a polygon's vertices (rounded to 0.1 um) into a cache key."""
-    return hashlib.sha1(np.round(poly, 7).astype(np.float64).tobytes()).hexdigest()
-
-
 class GqsNode(Node):
     """Serves /gqs (EvaluateGrasp) and /plan_grasp (PlanGrasp) with per-object caches."""
 
@@ -89,10 +82,10 @@ class GqsNode(Node):
         self._camera = CameraModel.from_config()
         self._image: Image | None = None
         self._camera_poly: tuple[bytes, np.ndarray] | None = None
-        self.create_subscription(Image, '/camera/image_raw', self._on_image,
+        self.create_subscription(Image, 'camera/image_raw', self._on_image,
                                  qos_profile_sensor_data)
-        self.create_service(EvaluateGrasp, '/gqs', self._on_gqs)
-        self.create_service(PlanGrasp, '/plan_grasp', self._on_plan)
+        self.create_service(EvaluateGrasp, 'gqs', self._on_gqs)
+        self.create_service(PlanGrasp, 'plan_grasp', self._on_plan)
         self.get_logger().info('serving /gqs and /plan_grasp')
 
     def _on_image(self, msg: Image) -> None:
@@ -142,7 +135,7 @@ class GqsNode(Node):
             res.distances = np.asarray(ev.distances, dtype=float)
             res.pins = points_to_msgs(ev.pins)
             return f'reward {res.reward:.6f}, form closure {res.form_closure}'
-        return self._serve('/gqs', work, res)
+        return self._serve('gqs', work, res)
 
     def _on_plan(self, req: PlanGrasp.Request, res: PlanGrasp.Response) -> PlanGrasp.Response:
         def work() -> str:
@@ -153,7 +146,7 @@ class GqsNode(Node):
                 raise ValueError('no form-closure grasp exists within the gripper ranges')
             res.grasp = grasp_to_msg(best)
             return f'gqs {best.gqs:.3f} ({time.perf_counter() - t0:.3f} s)'
-        return self._serve('/plan_grasp', work, res)
+        return self._serve('plan_grasp', work, res)
 
     def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
         """Run a request: success + message, or success false + the reason; never raise."""
@@ -171,24 +164,7 @@ class GqsNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run gqs_node until Ctrl-C or shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GqsNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
-        print(f'gqs_node: {e}', file=sys.stderr)
-        raise SystemExit(2) from e
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(GqsNode, 'gqs_node', args)
 
 
 if __name__ == '__main__':

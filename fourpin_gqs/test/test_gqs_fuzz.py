@@ -14,7 +14,7 @@ import os
 
 import numpy as np
 import pytest
-from fourpin_gqs.processes import ClientGraph
+from fourpin_ros.processes import ClientGraph
 from geometry_msgs.msg import Point32, Polygon
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

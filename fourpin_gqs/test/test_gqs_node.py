@@ -11,8 +11,8 @@ import os
 import numpy as np
 import pytest
 import shapely
-from fourpin_gqs.conversions import polygon_to_msg
-from fourpin_gqs.processes import ClientGraph
+from fourpin_ros.conversions import polygon_to_msg
+from fourpin_ros.processes import ClientGraph
 
 from fourpin import gripper, shapes
 from fourpin import polygon as fp_polygon

@@ -6,6 +6,8 @@ string method                  # "policy" (VAE+PPO) or "planner" (synthetic plan
 fourpin_msgs/Grasp grasp       # the grasp that was executed (frames as in Grasp.msg)
 bool held                      # true when the object stayed in the gripper after lifting
 bool held_under_disturbance    # true when it also stayed under the disturbance force
+bool certified                 # true when it held and its grasp is certified: form closure,
+                               # not friction (Disturb.srv certify)
 float64 disturbance_n          # N, magnitude of the applied disturbance; 0 when none
 float64 planning_time_s        # s, time taken to choose the grasp
 bool success                   # true when the trial ran to the end (not: object held)

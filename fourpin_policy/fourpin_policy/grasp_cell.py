@@ -2,13 +2,16 @@
 grasp_cell: the whole grasping cell without launch files.
 
 Starts sim_node, gqs_node and grasp_node as separate processes (the executables that
-``ros2 run`` would start), waits until their services are available, runs N grasps per
-object through the graph (/sim/spawn_object, then /fourpin/execute_grasp) and prints a
-results table: object, held, held under the disturbance (5 N by default), planning time.
+``ros2 run`` would start; sim_node as fast as the CPU allows and every node on its
+simulated time, ``use_sim_time``), waits until their services and the grasp action are
+available, runs N grasps per object through the graph (/sim/spawn_object, then the
+/fourpin/execute_grasp action, its stages printed as they come) and prints a results
+table: object, held, held under the disturbance (5 N by default), certified (form
+closure, not friction), planning time.
 Ctrl-C, or any node dying, shuts the cell down cleanly and says which node it was.
 
 Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...|random:N] [--trials N]
-[--method policy|planner] [--disturbance 5.0] [--json]``. Object poses are drawn
+[--method policy|planner|plain_policy] [--disturbance 5.0] [--json]``. Object poses are drawn
 uniformly in the spawn area of config/sim.yaml (``--seed``).
 """
 
@@ -24,20 +27,22 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from fourpin_gqs.processes import NodeDied, Processes
+from fourpin_ros.processes import NodeDied, Processes
+from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from fourpin import config, shapes
-from fourpin_msgs.srv import Disturb, EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
+from fourpin_msgs.action import ExecuteGrasp
+from fourpin_msgs.srv import Disturb, EvaluateGrasp, PlanGrasp, SpawnObject
 
 # (package, executable) of the cell's nodes, in start order.
 NODES = (('fourpin_sim', 'sim_node'), ('fourpin_gqs', 'gqs_node'),
          ('fourpin_policy', 'grasp_node'))
-# Services that must be available before the cell is ready.
-SERVICES = ((SpawnObject, '/sim/spawn_object'), (Disturb, '/sim/disturb'),
-            (EvaluateGrasp, '/gqs'), (PlanGrasp, '/plan_grasp'),
-            (ExecuteGrasp, '/fourpin/execute_grasp'))
+# Services that must be available before the cell is ready (and the grasp action).
+SERVICES = ((SpawnObject, 'sim/spawn_object'), (Disturb, 'sim/disturb'),
+            (EvaluateGrasp, 'gqs'), (PlanGrasp, 'plan_grasp'))
+GRASP = 'fourpin/execute_grasp'
 
 
 class CellClient(Node):
@@ -48,6 +53,7 @@ class CellClient(Node):
         super().__init__('grasp_cell')
         self._procs = procs
         self._cell_clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
+        self._grasp = ActionClient(self, ExecuteGrasp, GRASP)
 
     def wait_ready(self, timeout: float) -> None:
         """Block until every service is available; TimeoutError naming the missing ones."""
@@ -55,6 +61,8 @@ class CellClient(Node):
         while True:
             self._procs.check()
             missing = [n for n, c in self._cell_clients.items() if not c.service_is_ready()]
+            if not self._grasp.server_is_ready():
+                missing.append(f'{GRASP} (action)')
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -62,17 +70,36 @@ class CellClient(Node):
                                    f"{', '.join(missing)}")
             rclpy.spin_once(self, timeout_sec=0.2)
 
-    def call(self, name: str, request: Any, timeout: float) -> Any:
-        """Call a service, watching the node processes; TimeoutError after ``timeout`` s."""
-        future = self._cell_clients[name].call_async(request)
+    def _wait(self, future: Any, what: str, timeout: float) -> Any:
+        """Spin until ``future`` is done, watching the node processes; TimeoutError."""
         deadline = time.monotonic() + timeout
         while not future.done():
             self._procs.check()
             if time.monotonic() > deadline:
-                self._cell_clients[name].remove_pending_request(future)
-                raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
+                raise TimeoutError(f'{what} did not answer within {timeout:.0f} s')
             rclpy.spin_once(self, timeout_sec=0.1)
         return future.result()
+
+    def call(self, name: str, request: Any, timeout: float) -> Any:
+        """Call a service, watching the node processes; TimeoutError after ``timeout`` s."""
+        future = self._cell_clients[name].call_async(request)
+        try:
+            return self._wait(future, name, timeout)
+        except TimeoutError:
+            self._cell_clients[name].remove_pending_request(future)
+            raise
+
+    def grasp(self, goal: ExecuteGrasp.Goal, timeout: float) -> ExecuteGrasp.Result:
+        """Run the grasp action; its stages go to stderr as feedback arrives."""
+        def stage(msg: Any) -> None:
+            print(f'[grasp_cell]   {msg.feedback.stage} ({msg.feedback.elapsed:.1f} s)',
+                  file=sys.stderr)
+
+        handle = self._wait(self._grasp.send_goal_async(goal, feedback_callback=stage),
+                            GRASP, timeout)
+        if not handle.accepted:
+            return ExecuteGrasp.Result(success=False, message=f'{GRASP} rejected the goal')
+        return self._wait(handle.get_result_async(), GRASP, timeout).result
 
     def trial(self, shape: str, seed: int, pose: tuple[float, float, float], method: str,
               disturbance: float, timeout: float) -> dict[str, Any]:
@@ -82,19 +109,19 @@ class CellClient(Node):
         ``shape`` names a paper shape; '' spawns the seeded random object ``seed``.
         """
         x, y, yaw = pose
-        spawn = self.call('/sim/spawn_object', SpawnObject.Request(
+        spawn = self.call('sim/spawn_object', SpawnObject.Request(
             shape=shape, seed=seed, random_pose=False, x=x, y=y, yaw=yaw), timeout)
         if not spawn.success:
             return {'object': shape or f'random_{seed}', 'ok': False, 'held': False,
-                    'held_disturbed': False, 'planning_time_s': float('nan'),
-                    'message': f'spawn failed: {spawn.message}'}
-        res = self.call('/fourpin/execute_grasp',
-                        ExecuteGrasp.Request(method=method, disturb=disturbance > 0,
-                                             disturbance_n=disturbance), timeout)
+                    'held_disturbed': False, 'certified': False,
+                    'planning_time_s': float('nan'), 'message': f'spawn failed: {spawn.message}'}
+        res = self.grasp(ExecuteGrasp.Goal(method=method, disturb=disturbance > 0,
+                                           disturbance_n=disturbance), timeout)
         r = res.result
         return {'object': spawn.object_name, 'ok': bool(res.success),
                 'held': bool(r.held), 'held_disturbed': bool(r.held_under_disturbance),
-                'planning_time_s': float(r.planning_time_s), 'message': res.message}
+                'certified': bool(r.certified), 'planning_time_s': float(r.planning_time_s),
+                'message': res.message}
 
 
 def object_list(spec: str) -> list[tuple[str, int]]:
@@ -132,16 +159,18 @@ def random_poses(n: int, seed: int) -> list[tuple[float, float, float]]:
 def format_table(rows: list[dict[str, Any]], disturbance: float) -> str:
     """Render trial rows as a plain-text table with a success-rate footer."""
     col = f'held {disturbance:g} N'
-    lines = [f"{'object':<15} {'held':>5} {col:>9} {'plan ms':>8}  message", '-' * 64]
+    lines = [f"{'object':<15} {'held':>5} {col:>9} {'certified':>9} {'plan ms':>8}  message",
+             '-' * 74]
     for r in rows:
         lines.append(f"{r['object']:<15} {_yes(r['held']):>5} "
-                     f"{_yes(r['held_disturbed']):>9} {1e3 * r['planning_time_s']:>8.1f}  "
-                     f"{r['message'][:60]}")
+                     f"{_yes(r['held_disturbed']):>9} {_yes(r['certified']):>9} "
+                     f"{1e3 * r['planning_time_s']:>8.1f}  {r['message'][:60]}")
     n = max(len(rows), 1)
     held = sum(r['held'] for r in rows)
     held_d = sum(r['held_disturbed'] for r in rows)
-    lines.append('-' * 64)
-    lines.append(f"{'success':<15} {held / n:>5.0%} {held_d / n:>9.0%}")
+    cert = sum(r['certified'] for r in rows)
+    lines.append('-' * 74)
+    lines.append(f"{'success':<15} {held / n:>5.0%} {held_d / n:>9.0%} {cert / n:>9.0%}")
     return '\n'.join(lines)
 
 
@@ -156,15 +185,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help='comma-separated shape names and/or random:N (the first N held-out '
                         'random objects); default: the paper\'s 8 shapes')
     p.add_argument('--trials', type=int, default=1, help='grasps per object (default 1)')
-    p.add_argument('--method', choices=('policy', 'planner'), default='policy',
-                   help='grasp choice: the VAE+PPO policy or the synthetic planner')
+    p.add_argument('--method', choices=('policy', 'planner', 'plain_policy'), default='policy',
+                   help='grasp choice: the learned method (VAE+PPO aimed at its valleys), '
+                        'the synthetic planner or the plain VAE+PPO policy')
     p.add_argument('--policy', type=Path, default=None,
                    help='PPO policy file for grasp_node (default: config/learn.yaml ppo.out)')
     p.add_argument('--disturbance', type=float, default=5.0,
                    help='disturbance force in N after lifting (0: none; default 5)')
     p.add_argument('--seed', type=int, default=0, help='seed of the object poses')
-    p.add_argument('--real-time-factor', type=float, default=10.0,
-                   help='sim_node real_time_factor (default 10: as fast as the CPU allows)')
+    p.add_argument('--real-time-factor', type=float, default=0.0,
+                   help='sim_node real_time_factor (default 0: as fast as the CPU allows; '
+                        'every node runs with use_sim_time)')
     p.add_argument('--camera-rate', type=float, default=10.0,
                    help='sim_node camera_rate, Hz (default 10)')
     p.add_argument('--ready-timeout', type=float, default=60.0,
@@ -178,8 +209,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error('--trials must be >= 1')
     if not 0.0 <= args.disturbance <= 100.0:
         p.error('--disturbance must be in [0, 100] N')
-    if not 1.0 <= args.real_time_factor <= 100.0:
-        p.error('--real-time-factor must be in [1, 100]')
+    if not (args.real_time_factor == 0.0 or 1.0 <= args.real_time_factor <= 100.0):
+        p.error('--real-time-factor must be 0 (as fast as possible) or in [1, 100]')
     if not 0.5 <= args.camera_rate <= 120.0:
         p.error('--camera-rate must be in [0.5, 120] Hz')
     try:
@@ -200,9 +231,11 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     rows: list[dict[str, Any]] = []
     try:
-        node_args = {'sim_node': ['-p', f'real_time_factor:={args.real_time_factor}',
+        sim_time = ['-p', 'use_sim_time:=true']     # every node follows sim_node's /clock
+        node_args = {'sim_node': [*sim_time, '-p', f'real_time_factor:={args.real_time_factor}',
                                   '-p', f'camera_rate:={args.camera_rate}'],
-                     'grasp_node': ['-p', f'method:={args.method}']}
+                     'gqs_node': sim_time,
+                     'grasp_node': [*sim_time, '-p', f'method:={args.method}']}
         if args.policy is not None:
             node_args['grasp_node'] += ['-p', f'policy_path:={args.policy.resolve()}']
         for pkg, exe in NODES:
@@ -218,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
                                          args.disturbance, args.trial_timeout))
                 r = rows[-1]
                 print(f"[grasp_cell] {r['object']}: held={r['held']} "
-                      f"held_disturbed={r['held_disturbed']}", file=sys.stderr)
+                      f"held_disturbed={r['held_disturbed']} certified={r['certified']}",
+                      file=sys.stderr)
         rc = 0 if all(r['ok'] for r in rows) else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         print('[grasp_cell] interrupted: shutting down', file=sys.stderr)

@@ -7,27 +7,31 @@ Sequence of ``/fourpin/execute_grasp`` (ExecuteGrasp), all through topics and se
    cross-section is recovered from ``/camera/image_raw`` and its centroid put in {W};
 2. view: the gripper frame {V} goes ``view_distance`` (config/camera.yaml) above the
    object's top face, centred on it, and a fresh image is taken;
-3. choose the grasp {G} in {V}: ``method`` ``policy`` runs the VAE+PPO policy on the image
-   (``fourpin.learn.policy.GraspPolicy``), ``planner`` calls ``/plan_grasp`` with
-   the cross-section recovered from this very image (the object frame is then {V}; {G}
-   in {V} is the inverse of the planned pose);
+3. choose the grasp {G} in {V}: ``method`` ``policy`` runs the learned method on the
+   image (``fourpin.learn.policy.GraspPolicy``: VAE+PPO proposals aimed at their
+   valleys' bottoms), ``plain_policy`` the VAE+PPO action alone, ``planner`` calls
+   ``/plan_grasp`` with the cross-section recovered from this very image (the object
+   frame is then {V}; {G} in {V} is the inverse of the planned pose);
 4. execute: spread the pins (p1, p2, r) with the palms open, descend straight down to the
    grasp height (UR5e joint targets by analytic IK, ``fourpin.sim.ur5e``) on
    ``/scaled_joint_trajectory_controller/joint_trajectory``, close the palms with the
    force limit on ``/fourpin_gripper/command``, lift;
-5. measure: ``/sim/disturb`` with no force (held) and with the requested force
-   (held under disturbance); release and go back up.
+5. measure: ``/sim/disturb`` with no force (held), with the requested force (held under
+   disturbance), then in ``certify`` mode (certified: form closure, not friction);
+   release and go back up.
 
 The outcome is the service's response and is published on ``/fourpin/grasp_result``
-(object name from the simulator's latched ``/sim/object``).
-Waits are in simulated time (the header stamps of ``/joint_states``) with wall-clock
-timeouts, so the node works with a simulator running at any real-time factor.
+(object name from the simulator's latched ``/sim/object``). Names are relative: a
+namespace (``--ros-args -r __ns:=/cell1``) moves the whole cell.
+Waits are in the node's clock: simulated time with ``use_sim_time`` (needed when sim_node
+runs faster than real time; grasp_cell sets it), with wall-clock limits. An input that
+falls silent fails the running trial within ``input_timeout`` s, naming the topic; a
+service that vanishes while it should answer fails it too.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import threading
 import time
 import traceback
@@ -37,11 +41,12 @@ from typing import Any
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
-from fourpin_gqs.conversions import msg_to_image, points_to_msgs, polygon_to_msg
+from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
+from fourpin_ros.node import run_node
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
@@ -49,18 +54,22 @@ from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fourpin import config
+from fourpin import config, kinematics
 from fourpin import polygon as fp_polygon
-from fourpin.gripper import GripperParams, default_spec, pins_from_params
-from fourpin.sim import gripper as sim_gripper
-from fourpin.sim import ur5e
-from fourpin.sim.pybullet_world import FLIP_X, rot_z, translation
+from fourpin.frames import rot_z, top_down, translation
+from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
+from fourpin.gripper import GripperParams, default_spec, params_from_joints, pins_from_params
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
+from fourpin_msgs.action import ExecuteGrasp as ExecuteGraspAction
 from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
 from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
 
-METHODS = ('policy', 'planner')
+METHODS = ('policy', 'planner', 'plain_policy')
+JOINTS, CAMERA = 'joint_states', 'camera/image_raw'   # the inputs, relative names
+EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
+CLOCK_MISMATCH = 600.0  # s: stamps this far from the node's clock mean another time base
+STARTUP_GRACE = 5.0  # x input_timeout: the wait for an input's first message (discovery)
 ARRIVAL_GRACE = 1.0  # s of simulated time a blocked arm gets before the trial goes on
 LINEAR_SPEED = 0.1  # m/s, straight approach and lift (as config/sim.yaml's cell)
 TRANSFER_SPEED = 0.3  # m/s, straight moves to the search and view poses (clear of the table)
@@ -68,9 +77,8 @@ STALLED = 0.01  # rad/s: an arm slower than this has stopped
 ARRIVAL_TOL = 0.01  # rad, a larger joint error after a move is reported in the message
 
 
-def top_down(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
-    """World pose of a gripper frame at (x, y, z) m looking down (z_G = -z_W), turned by yaw."""
-    return translation(x, y, z) @ rot_z(yaw) @ FLIP_X
+class Canceled(Exception):
+    """The running goal was canceled."""
 
 
 def grasp_in_view_from_pose(pose: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -110,18 +118,22 @@ class GraspNode(Node):
         sim = config.load('sim')
         self._sim_cfg = sim
         self.declare_parameter('method', 'policy', ParameterDescriptor(
-            description='How the grasp is chosen: policy (VAE+PPO on the image) or planner '
+            description='How the grasp is chosen: policy (VAE+PPO proposals aimed at their '
+                        'valleys), plain_policy (the VAE+PPO action alone) or planner '
                         '(/plan_grasp on the camera contour).',
-            additional_constraints="one of: 'policy', 'planner'"))
+            additional_constraints="one of: 'policy', 'planner', 'plain_policy'"))
         self.declare_parameter('policy_path', '', ParameterDescriptor(
             description='PPO policy file (with its .json sidecar); empty: config/learn.yaml.',
             read_only=True))
         self.declare_parameter('joint_speed', float(sim['arm']['max_joint_speed']), _float_param(
-            0.05, ur5e.MAX_VELOCITY, 'Fastest joint speed of planned arm motions, rad/s.'))
+            0.05, kinematics.MAX_VELOCITY, 'Fastest joint speed of planned arm motions, rad/s.'))
         self.declare_parameter('search_height', 0.50, _float_param(
             0.25, 0.80, 'Height of {G} above the table in the locating view, m.'))
         self.declare_parameter('motion_timeout', 60.0, _float_param(
             1.0, 600.0, 'Wall-clock limit of each motion or wait, s.'))
+        self.declare_parameter('input_timeout', 2.0, _float_param(
+            0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited on), '
+            'or of a service being called, that fails the running trial, s.'))
         self.declare_parameter('close_time', float(sim['grasp']['close_time']), _float_param(
             0.1, 10.0, 'Simulated time the palms get to close, s.'))
         self.declare_parameter('hold_check_time', float(sim['disturbance']['settle_time']),
@@ -142,26 +154,34 @@ class GraspNode(Node):
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._image: Image | None = None
+        # wall time of the last message on each input (None: none yet)
+        self._heard: dict[str, float | None] = {JOINTS: None, CAMERA: None}
         self._trial = 0
         self._object_name = ''
 
         io = ReentrantCallbackGroup()
-        self.create_subscription(JointState, '/joint_states', self._on_joints, 10,
+        self.create_subscription(JointState, JOINTS, self._on_joints, 10,
                                  callback_group=io)
-        self.create_subscription(Image, '/camera/image_raw', self._on_image,
+        self.create_subscription(Image, CAMERA, self._on_image,
                                  qos_profile_sensor_data, callback_group=io)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(String, '/sim/object', self._on_object, latched,
+        self.create_subscription(String, 'sim/object', self._on_object, latched,
                                  callback_group=io)
         self._arm_pub = self.create_publisher(
-            JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
-        self._gripper_pub = self.create_publisher(GripperCommand, '/fourpin_gripper/command', 10)
-        self._result_pub = self.create_publisher(GraspResult, '/fourpin/grasp_result', 10)
-        self._plan_cli = self.create_client(PlanGrasp, '/plan_grasp', callback_group=io)
-        self._disturb_cli = self.create_client(Disturb, '/sim/disturb', callback_group=io)
-        self.create_service(ExecuteGrasp, '/fourpin/execute_grasp', self._on_execute,
-                            callback_group=MutuallyExclusiveCallbackGroup())
-        if self.get_parameter('method').value == 'policy':
+            JointTrajectory, 'scaled_joint_trajectory_controller/joint_trajectory', 10)
+        self._gripper_pub = self.create_publisher(GripperCommand, 'fourpin_gripper/command', 10)
+        self._result_pub = self.create_publisher(GraspResult, 'fourpin/grasp_result', 10)
+        self._plan_cli = self.create_client(PlanGrasp, 'plan_grasp', callback_group=io)
+        self._disturb_cli = self.create_client(Disturb, 'sim/disturb', callback_group=io)
+        self._busy = threading.Lock()       # one trial at a time, goal or service request
+        self._stage: Callable[[str], None] = lambda _s: None
+        self._cancelled: Callable[[], bool] = lambda: False
+        trials = ReentrantCallbackGroup()
+        ActionServer(self, ExecuteGraspAction, EXECUTE, self._on_goal,
+                     goal_callback=self._on_goal_request,
+                     cancel_callback=lambda _goal: CancelResponse.ACCEPT, callback_group=trials)
+        self.create_service(ExecuteGrasp, EXECUTE, self._on_execute, callback_group=trials)
+        if self.get_parameter('method').value != 'planner':
             try:  # load now (torch, SB3) rather than inside the first trial
                 self._load_policy()
             except ValueError as e:
@@ -180,6 +200,7 @@ class GraspNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         with self._lock:
             self._joints = msg
+            self._heard[JOINTS] = time.monotonic()
             self._lock.notify_all()
 
     def _on_object(self, msg: String) -> None:
@@ -188,55 +209,98 @@ class GraspNode(Node):
     def _on_image(self, msg: Image) -> None:
         with self._lock:
             self._image = msg
+            self._heard[CAMERA] = time.monotonic()
             self._lock.notify_all()
 
-    def _wait_for(self, what: str, ready: Callable[[], Any]) -> Any:
-        """Block until ``ready()`` returns a truthy value (checked on every new message)."""
+    def _wait_for(self, what: str, ready: Callable[[], Any],
+                  inputs: tuple[str, ...] = (JOINTS,)) -> Any:
+        """
+        Block until ``ready()`` returns a truthy value (checked every message and 0.1 s).
+
+        TimeoutError when one of ``inputs`` (topic names) is silent for ``input_timeout``
+        s, or after ``motion_timeout`` s; Canceled when the running goal was canceled.
+        """
         timeout = self.get_parameter('motion_timeout').value
-        deadline = time.monotonic() + timeout
+        silent = self.get_parameter('input_timeout').value
+        start = time.monotonic()
+        deadline = start + timeout
         with self._lock:
             while True:
                 value = ready()
                 if value:
                     return value
-                left = deadline - time.monotonic()
+                if self._cancelled():
+                    raise Canceled(f'canceled while waiting for {what}: arm stopped, '
+                                   'gripper opened')
+                now = time.monotonic()
+                for topic in inputs:     # silence counts from the wait's start at the earliest
+                    heard = self._heard[topic]
+                    quiet = now - max(heard or start, start)
+                    # before an input's first message, discovery gets longer
+                    if quiet > (silent if heard is not None else STARTUP_GRACE * silent):
+                        raise TimeoutError(
+                            f'no {self.resolve_topic_name(topic)} for {quiet:.1f} s while '
+                            f'waiting for {what} (is sim_node running?)')
+                left = deadline - now
                 if left <= 0 or not rclpy.ok(context=self.context):
                     raise TimeoutError(f'timed out after {timeout:.0f} s waiting for {what}')
-                self._lock.wait(min(left, 0.5))
+                self._lock.wait(min(left, 0.1))
+
+    def _now(self) -> float:
+        """Return the node's clock, s (simulated time with use_sim_time)."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
     @staticmethod
     def _stamp(msg: Any) -> float:
         return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
-    def _state(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """(sim time s, arm joints (6,) rad, gripper joints (8,) m) of the latest joint state."""
-        msg = self._wait_for('/joint_states', lambda: self._joints)
-        pos = dict(zip(msg.name, msg.position, strict=True))
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(arm joints (6,) rad, gripper joints (6,) m) of the latest joint state."""
+        self._wait_for('joint_states', lambda: self._joints)
+        return self._state_nowait()
+
+    def _state_nowait(self) -> tuple[np.ndarray, np.ndarray]:
+        pos = dict(zip(self._joints.name, self._joints.position, strict=True))
         try:
-            arm = np.array([pos[n] for n in ur5e.JOINT_NAMES])
-            grip = np.array([pos[n] for n in sim_gripper.JOINT_NAMES])
+            return (np.array([pos[n] for n in kinematics.JOINT_NAMES]),
+                    np.array([pos[n] for n in GRIPPER_JOINTS]))
         except KeyError as e:
-            raise ValueError(f'/joint_states lacks joint {e}') from e
-        return self._stamp(msg), arm, grip
+            raise ValueError(f'{self.resolve_topic_name(JOINTS)} lacks joint {e}') from e
 
     def _sim_sleep(self, seconds: float) -> None:
-        """Wait ``seconds`` of simulated time."""
-        t0 = self._state()[0]
-        self._wait_for(f'{seconds:.2f} s of simulated time',
-                       lambda: self._stamp(self._joints) >= t0 + seconds)
+        """Wait ``seconds`` of the node's clock (with joint states flowing)."""
+        t0 = self._now()
+        self._wait_for(f'{seconds:.2f} s of simulated time', lambda: self._now() >= t0 + seconds)
 
     def _fresh_image(self) -> np.ndarray:
-        """Wait for the first camera image taken after now (simulated time) and return it."""
-        t0 = self._state()[0]
-        msg = self._wait_for('a fresh /camera/image_raw', lambda: self._image is not None
-                             and self._stamp(self._image) >= t0 and self._image)
+        """
+        Wait for the first camera image stamped after now (the node's clock); return it.
+
+        ValueError when the image stamps and this clock are far apart: then sim_node and
+        this node disagree on use_sim_time.
+        """
+        # not before the latest joint state either: this clock follows /clock with a lag,
+        # and the joint state is the one that showed the arm where the image must be taken
+        t0 = max(self._now(), self._stamp(self._joints) if self._joints is not None else 0.0)
+
+        def fresh() -> Image | None:
+            if self._image is None:
+                return None
+            lag = self._stamp(self._image) - t0
+            if abs(lag) > CLOCK_MISMATCH:
+                raise ValueError(f'camera images are stamped {lag:.0f} s from this node\'s '
+                                 'clock: run every node with the same use_sim_time')
+            return self._image if lag >= 0 else None
+
+        msg = self._wait_for(f'a fresh {self.resolve_topic_name(CAMERA)}', fresh,
+                             (JOINTS, CAMERA))
         return msg_to_image(msg)
 
     # --- motion ---------------------------------------------------------------------
     def _ik(self, t_wg: np.ndarray, seed: np.ndarray) -> np.ndarray:
         """UR5e joint angles placing the gripper frame at world pose ``t_wg``."""
         t06 = np.linalg.inv(self._base) @ t_wg @ np.linalg.inv(self._housing)
-        return ur5e.inverse_kinematics(t06, seed)
+        return kinematics.inverse_kinematics(t06, seed)
 
     def _move(self, poses: list[np.ndarray], linear_speed: float | None = None) -> float:
         """
@@ -247,9 +311,9 @@ class GraspNode(Node):
         trajectory's duration, or, when it is blocked (a contact), once it has stopped
         ``ARRIVAL_GRACE`` s of simulated time later; returns the remaining joint error (rad).
         """
-        _, q, _ = self._state()
+        q, _ = self._state()
         speed = self.get_parameter('joint_speed').value
-        traj = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
+        traj = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
         t = 0.0
         prev = None
         for pose in poses:
@@ -262,12 +326,12 @@ class GraspNode(Node):
                 positions=goal.tolist(), time_from_start=Duration(
                     sec=int(t), nanosec=int((t % 1.0) * 1e9))))
             q, prev = goal, pose
-        t0 = self._state()[0]
+        t0 = self._now()
         self._publish(self._arm_pub, traj)
         tol = 5 * float(self._sim_cfg['arm']['settle_tolerance'])
 
         def arrived() -> bool:
-            now, arm, _ = self._state_nowait()
+            now, (arm, _) = self._now(), self._state_nowait()
             if now < t0 + t:
                 return False
             if float(np.abs(arm - q).max()) < tol:
@@ -275,20 +339,15 @@ class GraspNode(Node):
             vel = np.asarray(self._joints.velocity[:6]) if self._joints.velocity else arm
             return now >= t0 + t + ARRIVAL_GRACE and float(np.abs(vel).max()) < STALLED
         self._wait_for('the arm to reach its target', arrived)
-        err = self._state_nowait()[1] - q
+        err = self._state_nowait()[0] - q
         if np.abs(err).max() > ARRIVAL_TOL:
             self.get_logger().warn(f'arm stopped {np.round(err, 3).tolist()} rad short of '
                                    'its target (blocked by a contact?)')
         return float(np.abs(err).max())
 
-    def _state_nowait(self) -> tuple[float, np.ndarray, np.ndarray]:
-        pos = dict(zip(self._joints.name, self._joints.position, strict=True))
-        return (self._stamp(self._joints), np.array([pos[n] for n in ur5e.JOINT_NAMES]),
-                np.array([pos[n] for n in sim_gripper.JOINT_NAMES]))
-
     def _gripper_pose(self) -> np.ndarray:
         """World pose T_WG of the gripper frame from the measured joints (forward kinematics)."""
-        return self._base @ ur5e.forward_kinematics(self._state()[1]) @ self._housing
+        return self._base @ kinematics.forward_kinematics(self._state()[0]) @ self._housing
 
     def _line(self, start: np.ndarray, goal: np.ndarray) -> list[np.ndarray]:
         """Waypoints (every 1 cm) of a straight Cartesian line from start to goal."""
@@ -312,17 +371,41 @@ class GraspNode(Node):
         self._publish(self._gripper_pub, cmd)
         self._sim_sleep(settle)
 
-    def _call(self, client: Any, request: Any, name: str) -> Any:
-        """Call a service from inside a callback (other threads spin the response)."""
+    def _call(self, client: Any, request: Any, inputs: tuple[str, ...] = ()) -> Any:
+        """
+        Call a service from inside a callback (other threads spin the response).
+
+        TimeoutError when it is not there, vanishes for ``input_timeout`` s while it should
+        answer (or one of ``inputs``, the topics of its node, falls silent that long), or
+        does not answer within ``motion_timeout`` s.
+        """
+        name = self.resolve_service_name(client.srv_name)
         timeout = self.get_parameter('motion_timeout').value
-        if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
-            raise TimeoutError(f'service {name} is not available')
+        silent = self.get_parameter('input_timeout').value
+        if not client.wait_for_service(timeout_sec=max(silent, 5.0)):
+            raise TimeoutError(f'service {name} is not available (is its node running?)')
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout):
-            client.remove_pending_request(future)
-            raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
+        start = time.monotonic()
+        deadline, seen = start + timeout, start
+        while not done.wait(0.1):
+            now = time.monotonic()
+            if client.service_is_ready():
+                seen = now
+            elif now - seen > silent:
+                client.remove_pending_request(future)
+                raise TimeoutError(f'service {name} vanished while it should answer '
+                                   f'(gone for {now - seen:.1f} s)')
+            for topic in inputs:
+                quiet = now - max(self._heard[topic] or start, start)
+                if quiet > silent:
+                    client.remove_pending_request(future)
+                    raise TimeoutError(f'no {self.resolve_topic_name(topic)} for {quiet:.1f} s '
+                                       f'while waiting for {name} (is sim_node running?)')
+            if now > deadline:
+                client.remove_pending_request(future)
+                raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
         return future.result()
 
     # --- the trial ------------------------------------------------------------------
@@ -359,18 +442,18 @@ class GraspNode(Node):
 
     def _choose(self, method: str, rgb: np.ndarray) -> tuple[GripperParams, tuple, float]:
         """Choose the pre-grasp: (params with q open, {G} in {V}, planning time s)."""
-        if method == 'policy':
-            g = self._load_policy().plan(rgb)
+        if method != 'planner':
+            g = self._load_policy().plan(rgb, aim=method == 'policy')
             return g.params, g.grasp_in_view, g.planning_time_s
         t0 = time.perf_counter()
         try:
             poly = polygon_from_image(rgb, self._camera)
         except ValueError as e:
             raise ValueError(f'no object contour in the view image: {e}') from e
-        res = self._call(self._plan_cli, PlanGrasp.Request(polygon=polygon_to_msg(poly)),
-                         '/plan_grasp')
+        res = self._call(self._plan_cli, PlanGrasp.Request(polygon=polygon_to_msg(poly)))
         if not res.success:
-            raise ValueError(f'/plan_grasp: {res.message}')
+            raise ValueError(f'{self.resolve_service_name(self._plan_cli.srv_name)}: '
+                             f'{res.message}')
         g = res.grasp
         q_open = self._spec.ranges['q'][1]
         return (GripperParams(g.p1, g.p2, q_open, g.r),
@@ -378,17 +461,20 @@ class GraspNode(Node):
 
     def _disturb(self, force: float, duration: float, seed: int) -> Disturb.Response:
         req = Disturb.Request(force_min=force, force_max=force, duration=duration, seed=seed)
-        return self._call(self._disturb_cli, req, '/sim/disturb')
+        return self._call(self._disturb_cli, req, (JOINTS,))
 
     def _run_trial(self, method: str, disturb: bool, force: float,
                    result: GraspResult) -> str:
         g = self._sim_cfg['grasp']
         top = float(config.load('objects')['height'])
         view_h = self._camera.view_distance
+        self._report('locate')
         cx, cy = self._locate()
+        self._report('view')
         view = top_down(cx, cy, top + view_h)
         self._move(self._line(self._gripper_pose(), view), TRANSFER_SPEED)
         rgb = self._fresh_image()
+        self._report('plan')
         params, g_in_v, plan_s = self._choose(method, rgb)
         params, (gx, gy, gt) = half_turn_equivalent(params, g_in_v)
         result.planning_time_s = plan_s
@@ -396,6 +482,7 @@ class GraspNode(Node):
         above = view @ translation(gx, gy, 0.0) @ rot_z(gt)
         at = above.copy()
         at[2, 3] = grasp_z
+        self._report('approach')
         self._gripper(params, 0.5)
         notes = []
         if self._move([above]) > ARRIVAL_TOL:
@@ -403,27 +490,39 @@ class GraspNode(Node):
         if self._move(self._line(above, at), LINEAR_SPEED) > ARRIVAL_TOL:
             notes.append('descent blocked')
         q_min = self._spec.ranges['q'][0]
+        self._report('close')
         self._gripper(GripperParams(params.p1, params.p2, q_min, params.r),
                       self.get_parameter('close_time').value)
-        _, _, grip = self._state()
-        closed = sim_gripper.params_from_joints(grip)
+        _, grip = self._state()
+        closed = params_from_joints(grip)
         lifted = at.copy()
         lifted[2, 3] += float(g['lift_height'])
+        self._report('lift')
         self._move(self._line(at, lifted), LINEAR_SPEED)
         self._fill_grasp(result.grasp, closed, (gx, gy, gt))
+        self._report('hold')
         hold = self._disturb(0.0, self.get_parameter('hold_check_time').value, self._trial)
         result.held = bool(hold.success and hold.held)
         if disturb and result.held:
+            self._report('push')
             push = self._disturb(force, self.get_parameter('disturbance_time').value,
                                  self._trial)
             result.held_under_disturbance = bool(push.success and push.held)
             result.disturbance_n = float(push.force)
+        if result.held:
+            self._report('certify')
+            cert = self._call(self._disturb_cli,
+                              Disturb.Request(certify=True, seed=self._trial), (JOINTS,))
+            result.certified = bool(cert.success and cert.held)
+            notes.append(f'certification: {cert.message}')
+        self._report('release')
         self._gripper(GripperParams(params.p1, params.p2, self._spec.ranges['q'][1], params.r),
                       0.5)
         self._move([lifted @ translation(0.0, 0.0, -0.05)])  # z_G points down
         notes.append(f'hold check: {hold.message}')
         return (f'{method}: held={result.held} held_under_disturbance='
-                f"{result.held_under_disturbance} ({'; '.join(notes)})")
+                f"{result.held_under_disturbance} certified={result.certified} "
+                f"({'; '.join(notes)})")
 
     def _fill_grasp(self, msg: Grasp, params: GripperParams, g_in_v: tuple) -> None:
         """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""
@@ -435,55 +534,100 @@ class GraspNode(Node):
         msg.pins = points_to_msgs(pins_v)
         msg.pin_radius = self._spec.pin_radius
 
+    # --- the action and its service twin ---------------------------------------------
+    def _on_goal_request(self, goal: Any) -> GoalResponse:
+        """One trial at a time: a goal arriving during one is rejected."""
+        return GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT
+
+    def _on_goal(self, handle: Any) -> ExecuteGraspAction.Result:
+        """Run the goal's trial, publishing the stages as feedback; a cancel stops it."""
+        t0 = self._now()
+
+        def stage(name: str) -> None:
+            handle.publish_feedback(ExecuteGraspAction.Feedback(stage=name,
+                                                                elapsed=self._now() - t0))
+
+        ok, message, result = self._execute(handle.request, stage,
+                                            lambda: handle.is_cancel_requested)
+        if handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.succeed()
+        return ExecuteGraspAction.Result(success=ok, message=message, result=result)
+
     def _on_execute(self, req: ExecuteGrasp.Request,
                     res: ExecuteGrasp.Response) -> ExecuteGrasp.Response:
-        result = res.result
+        """Serve the action as a plain service (no feedback, no cancel): ros2 service call."""
+        res.success, res.message, res.result = self._execute(req, lambda _s: None,
+                                                             lambda: False)
+        return res
+
+    def _execute(self, req: Any, stage: Callable[[str], None], cancelled: Callable[[], bool]
+                 ) -> tuple[bool, str, GraspResult]:
+        """
+        Run one trial of the request (method, disturb, disturbance_n).
+
+        Returns (success, message, result); ``stage(name)`` is told each stage and
+        ``cancelled()`` polled.
+        """
+        result = GraspResult()
+        if not self._busy.acquire(blocking=False):
+            return False, 'another grasp trial is running', result
+        self._stage, self._cancelled = stage, cancelled
         try:
             method = self._check_method(req.method or self.get_parameter('method').value)
             result.method = method
-            result.object_name = self._object_name
             if req.disturb and not (math.isfinite(req.disturbance_n)
                                     and 0.0 <= req.disturbance_n <= 100.0):
                 raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
-            self._trial += 1  # trials run one at a time (mutually exclusive callback group)
-            res.message = self._run_trial(method, req.disturb, req.disturbance_n, result)
-            res.success = True
+            self._trial += 1
+            ok, message = True, self._run_trial(method, req.disturb, req.disturbance_n, result)
+        except Canceled as e:
+            ok, message = False, str(e)
+            self._stop()
         except (ValueError, TimeoutError) as e:
-            res.success, res.message = False, str(e)
-            self.get_logger().warn(f'/fourpin/execute_grasp: {e}')
+            ok, message = False, str(e)
+            self.get_logger().warn(f'{self.resolve_service_name(EXECUTE)}: {e}')
         except Exception as e:  # noqa: BLE001 - a failed trial must not kill the node
-            res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
+            ok, message = False, f'internal error: {type(e).__name__}: {e}'
             self.get_logger().error(traceback.format_exc())
-        result.success, result.message = res.success, res.message
+        finally:
+            self._stage, self._cancelled = (lambda _s: None), (lambda: False)
+            self._busy.release()
+        result.success, result.message = ok, message
+        result.object_name = self._object_name   # latched: surely here by the trial's end
         result.grasp.planning_time_s = result.planning_time_s
         result.header.stamp = self.get_clock().now().to_msg()
         result.header.frame_id = 'world'
         self._result_pub.publish(result)
-        return res
+        return ok, message, result
+
+    def _report(self, name: str) -> None:
+        """Enter stage ``name``: tell the goal, or stop here when it was canceled."""
+        if self._cancelled():
+            raise Canceled(f'canceled before {name}: arm stopped, gripper opened')
+        self._stage(name)
+
+    def _stop(self) -> None:
+        """After a cancel: hold the arm where it is and open the gripper (best effort)."""
+        try:
+            q, grip = self._state_nowait()
+            hold = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
+            hold.points.append(JointTrajectoryPoint(positions=q.tolist(),
+                                                    time_from_start=Duration(nanosec=1)))
+            self._arm_pub.publish(hold)
+            p = params_from_joints(grip)
+            rg = self._spec.ranges
+            self._gripper_pub.publish(GripperCommand(
+                p1=float(np.clip(p.p1, *rg['p1'])), p2=float(np.clip(p.p2, *rg['p2'])),
+                q=rg['q'][1], r=float(np.clip(p.r, *rg['r'])), max_effort=0.0))
+        except (TypeError, AttributeError, ValueError) as e:   # no joint state yet
+            self.get_logger().warn(f'could not stop the arm after a cancel: {e}')
 
 
 def main(args: list[str] | None = None) -> None:
     """Run grasp_node (multi-threaded: trials block while messages keep flowing)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GraspNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
-        print(f'grasp_node: {e}', file=sys.stderr)
-        raise SystemExit(2) from e
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(GraspNode, 'grasp_node', args, lambda: MultiThreadedExecutor(num_threads=4))
 
 
 if __name__ == '__main__':

@@ -15,15 +15,13 @@ import time
 
 import numpy as np
 import pytest
-from fourpin_gqs.processes import ClientGraph, executable
 from fourpin_policy.grasp_cell import format_table, object_list
-from fourpin_policy.grasp_node import top_down
+from fourpin_ros.processes import ClientGraph, executable
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fourpin import config
-from fourpin.sim import ur5e
-from fourpin.sim.pybullet_world import rot_z, translation
+from fourpin import config, kinematics
+from fourpin.frames import rot_z, top_down, translation
 from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
@@ -46,7 +44,7 @@ class Graph(ClientGraph):
     def arm(self):
         """Latest UR5e joint positions (rad)."""
         pos = dict(zip(self.joints[-1].name, self.joints[-1].position, strict=True))
-        return np.array([pos[n] for n in ur5e.JOINT_NAMES])
+        return np.array([pos[n] for n in kinematics.JOINT_NAMES])
 
 
 @pytest.fixture(scope='module')
@@ -67,7 +65,7 @@ def _view_joints(x, y, seed):
     housing = translation(0.0, 0.0, float(sim['gripper']['housing_height']))
     z = float(config.load('objects')['height']) + float(config.load('camera')['view_distance'])
     t06 = np.linalg.inv(base) @ top_down(x, y, z) @ np.linalg.inv(housing)
-    return ur5e.inverse_kinematics(t06, seed)
+    return kinematics.inverse_kinematics(t06, seed)
 
 
 def test_camera_contour_gives_a_form_closure_grasp(graph):
@@ -78,7 +76,7 @@ def test_camera_contour_gives_a_form_closure_grasp(graph):
     assert graph.spin_until(lambda: graph.joints and graph.trajectory.get_subscription_count(),
                             60.0)
     goal = _view_joints(0.47, 0.02, graph.arm())
-    msg = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
+    msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
     msg.points.append(JointTrajectoryPoint(positions=goal.tolist()))
     msg.points[-1].time_from_start.sec = 3
     graph.trajectory.publish(msg)
@@ -112,6 +110,7 @@ def test_one_grasp_through_the_graph_holds(graph):
     assert r.method == 'planner' and r.object_name == 'cube'
     assert r.held, res.message
     assert r.held_under_disturbance, res.message
+    assert r.certified, res.message            # the planner's grasp: form closure
     assert r.disturbance_n == pytest.approx(5.0)
     assert r.grasp.p1 > 0 and r.planning_time_s > 0
     graph.executor.spin_once(timeout_sec=1.0)
@@ -151,12 +150,13 @@ def test_object_list_expands_names_and_random_objects():
 def test_results_table_lists_every_trial():
     """The cell's table has a row per trial and the success rates as a footer."""
     rows = [{'object': 'H', 'ok': True, 'held': True, 'held_disturbed': False,
-             'planning_time_s': 0.012, 'message': 'ok'},
+             'certified': True, 'planning_time_s': 0.012, 'message': 'ok'},
             {'object': 'star', 'ok': True, 'held': False, 'held_disturbed': False,
-             'planning_time_s': 0.02, 'message': 'slipped'}]
+             'certified': False, 'planning_time_s': 0.02, 'message': 'slipped'}]
     table = format_table(rows, 5.0)
-    assert 'held 5 N' in table and 'star' in table and '12.0' in table
-    assert table.splitlines()[-1].split()[1:] == ['50%', '0%']
+    assert 'held 5 N' in table and 'certified' in table and 'star' in table
+    assert '12.0' in table
+    assert table.splitlines()[-1].split()[1:] == ['50%', '0%', '50%']
 
 
 if __name__ == '__main__':

@@ -1,13 +1,16 @@
 """
 sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node.
 
-Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time. Publishes
+Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time (0: as
+fast as the CPU allows, in chunks of ``fast_chunk`` s of simulated time); nodes that set
+``use_sim_time`` follow its ``/clock``. Publishes
 ``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
 camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the
-six UR5e joints, then the gripper's) at their own rates, and ``/clock``; every header
-stamp is simulated time. Follows
+six UR5e joints, then the gripper's) at their own rates, and ``/clock``; header stamps
+come from the node's clock (the simulated time with ``use_sim_time``). Follows
 ``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
-driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``.
+driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``
+(a push, or with ``certify`` the certification of the grasp: ``GraspCell.certify``).
 The current object's name is latched on ``/sim/object``.
 """
 
@@ -15,29 +18,34 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
-from fourpin_gqs.conversions import camera_info_msg, image_to_msg, polygon_to_msg
+from fourpin_ros.conversions import (
+    camera_info_msg,
+    image_to_msg,
+    msg_to_polygon,
+    polygon_key,
+    polygon_to_msg,
+)
+from fourpin_ros.node import run_node
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
-from rosgraph_msgs.msg import Clock
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from fourpin import random_objects, shapes
+from fourpin import kinematics, random_objects, shapes
+from fourpin import polygon as fp_polygon
 from fourpin.gripper import GripperParams
-from fourpin.sim import ur5e
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.objects import frame_pose
 from fourpin_msgs.msg import GripperCommand
@@ -64,18 +72,18 @@ def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray
     """
     Convert a JointTrajectory (any joint order, positions only) to UR5e-ordered arrays.
 
-    Returns (times (K,) s from now, positions (K, 6) rad in ``ur5e.JOINT_NAMES`` order).
+    Returns (times (K,) s from now, positions (K, 6) rad in ``kinematics.JOINT_NAMES`` order).
     The arm's ``current`` positions become the point at t = 0 when the first point lies
     later (the UR driver starts from where the arm is). Raises ValueError for missing
     joints, no points or a point with the wrong number of positions.
     """
     names = list(msg.joint_names)
-    missing = [n for n in ur5e.JOINT_NAMES if n not in names]
+    missing = [n for n in kinematics.JOINT_NAMES if n not in names]
     if missing:
         raise ValueError(f"trajectory lacks joints {', '.join(missing)}")
     if not msg.points:
         raise ValueError('trajectory has no points')
-    order = [names.index(n) for n in ur5e.JOINT_NAMES]
+    order = [names.index(n) for n in kinematics.JOINT_NAMES]
     pos, times = [], []
     for k, p in enumerate(msg.points):
         if len(p.positions) != len(names):
@@ -96,7 +104,11 @@ class SimNode(Node):
         """Declare parameters, build the cell, create publishers, timers, services."""
         super().__init__('sim_node')
         self.declare_parameter('real_time_factor', 1.0, _range(
-            1.0, 100.0, 'Simulated seconds per wall second (>= 1: real time or faster).'))
+            0.0, 100.0, 'Simulated seconds per wall second (>= 1: real time or faster; '
+            '0: as fast as the CPU allows; then run the other nodes with use_sim_time).'))
+        self.declare_parameter('fast_chunk', 0.02, _range(
+            0.002, 1.0, 'Simulated seconds per physics tick at real_time_factor 0.',
+            read_only=True))
         self.declare_parameter('step_rate', 100.0, _range(
             10.0, 1000.0, 'Physics timer rate, Hz of wall time.', read_only=True))
         self.declare_parameter('camera_rate', 30.0, _range(
@@ -111,33 +123,42 @@ class SimNode(Node):
             read_only=True))
 
         self.cell = GraspCell()
+        self._joints: JointState | None = None
         self._behind_warned = False
         self._frame: tuple[np.ndarray, Image] | None = None
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._image_pub = self.create_publisher(Image, '/camera/image_raw',
+        self._image_pub = self.create_publisher(Image, 'camera/image_raw',
                                                 qos_profile_sensor_data)
-        self._info_pub = self.create_publisher(CameraInfo, '/camera/camera_info',
+        self._info_pub = self.create_publisher(CameraInfo, 'camera/camera_info',
                                                qos_profile_sensor_data)
-        self._joint_pub = self.create_publisher(JointState, '/joint_states', 10)
-        self._clock_pub = self.create_publisher(Clock, '/clock', 10)
-        self._object_pub = self.create_publisher(String, '/sim/object', obj_qos)
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self._clock_pub = self.create_publisher(ClockMsg, 'clock', 10)  # relative: one per cell
+        self._object_pub = self.create_publisher(String, 'sim/object', obj_qos)
         self.create_subscription(JointTrajectory,
-                                 '/scaled_joint_trajectory_controller/joint_trajectory',
+                                 'scaled_joint_trajectory_controller/joint_trajectory',
                                  self._on_trajectory, 10)
-        self.create_subscription(GripperCommand, '/fourpin_gripper/command',
+        self.create_subscription(GripperCommand, 'fourpin_gripper/command',
                                  self._on_gripper, 10)
-        self.create_service(SpawnObject, '/sim/spawn_object', self._on_spawn)
-        self.create_service(Disturb, '/sim/disturb', self._on_disturb)
+        self.create_service(SpawnObject, 'sim/spawn_object', self._on_spawn)
+        self.create_service(Disturb, 'sim/disturb', self._on_disturb)
 
         cam = self.cell.camera_model()
         self._info = camera_info_msg(cam.K, cam.width, cam.height, frame_id=CAMERA_FRAME)
         self._wall0, self._sim0 = time.monotonic(), self.cell.time
-        self.create_timer(1.0 / self.get_parameter('step_rate').value, self._on_step)
-        self.create_timer(1.0 / self.get_parameter('joint_state_rate').value,
-                          self._publish_joints)
+        # wall-clock timers: with use_sim_time the node clock is the /clock this node drives
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / self.get_parameter('step_rate').value, self._on_step,
+                          clock=wall)
+        # joint states are published from their own thread, the latest state the physics
+        # left: they keep flowing (the cell's heartbeat) while a service runs the physics
+        self._stop = threading.Event()
+        period = 1.0 / self.get_parameter('joint_state_rate').value
+        self._heartbeat = threading.Thread(target=self._publish_joints, args=(period,),
+                                           daemon=True)
+        self._heartbeat.start()
         rate = self.get_parameter('camera_rate').value
         if rate > 0:
-            self.create_timer(1.0 / rate, self._publish_camera)
+            self.create_timer(1.0 / rate, self._publish_camera, clock=wall)
         first = self.get_parameter('initial_object').value
         if first:
             res = self._on_spawn(SpawnObject.Request(shape=first, random_pose=True,
@@ -149,12 +170,26 @@ class SimNode(Node):
 
     # --- time -----------------------------------------------------------------------
     def _on_step(self) -> None:
-        """Advance physics to real_time_factor x the wall time elapsed since the last sync."""
+        """
+        Advance physics to real_time_factor x the wall time elapsed since the last sync.
+
+        At factor 0: in ``fast_chunk`` s steps for most of the tick, which then returns so
+        that messages get served.
+        """
         rtf = self.get_parameter('real_time_factor').value
+        period = 1.0 / self.get_parameter('step_rate').value
+        if rtf == 0.0:  # step for most of a tick, then let the executor serve messages
+            chunk = self.cell.world.steps_for(self.get_parameter('fast_chunk').value)
+            end = time.monotonic() + 0.8 * period
+            while time.monotonic() < end:
+                self.cell.step(chunk)
+            self._clock_pub.publish(ClockMsg(clock=sim_stamp(self.cell.time)))
+            self._sample_joints()
+            self._resync()
+            return
         target = self._sim0 + rtf * (time.monotonic() - self._wall0)
         dt = self.cell.world.time_step
         n = int((target - self.cell.time) / dt)
-        period = 1.0 / self.get_parameter('step_rate').value
         cap = max(1, int(2 * rtf * period / dt))  # at most two ticks' worth: no time jumps
         if n > cap:
             if not self._behind_warned:
@@ -164,19 +199,39 @@ class SimNode(Node):
             n = cap
         if n > 0:
             self.cell.step(n)
-            self._clock_pub.publish(Clock(clock=sim_stamp(self.cell.time)))
+            self._clock_pub.publish(ClockMsg(clock=sim_stamp(self.cell.time)))
+        self._sample_joints()
 
     def _resync(self) -> None:
         """Restart real-time pacing after a service advanced the physics by itself."""
         self._wall0, self._sim0 = time.monotonic(), self.cell.time
 
     # --- outputs --------------------------------------------------------------------
-    def _publish_joints(self) -> None:
+    def _stamp(self) -> Time:
+        """
+        Header stamps from the node's clock.
+
+        With use_sim_time the simulated time itself (the clock this node publishes), else
+        the wall clock.
+        """
+        if self.get_parameter('use_sim_time').value:
+            return sim_stamp(self.cell.time)
+        return self.get_clock().now().to_msg()
+
+    def _sample_joints(self) -> None:
+        """Keep the joint state the physics is in now for :meth:`_publish_joints`."""
         js = self.cell.joint_state()
         msg = JointState(name=list(js.names), position=js.positions.tolist(),
                          velocity=js.velocities.tolist(), effort=js.efforts.tolist())
-        msg.header.stamp = sim_stamp(self.cell.time)
-        self._joint_pub.publish(msg)
+        msg.header.stamp = self._stamp()
+        self._joints = msg
+
+    def _publish_joints(self, period: float) -> None:
+        """Publish the latest sampled joint state every ``period`` s (wall) until stopped."""
+        while not self._stop.wait(period):
+            msg = self._joints
+            if msg is not None:
+                self._joint_pub.publish(msg)
 
     def _scene(self) -> np.ndarray:
         """Return what the camera view depends on: the joint positions and the object pose."""
@@ -186,7 +241,7 @@ class SimNode(Node):
         return np.concatenate(parts)
 
     def _publish_camera(self) -> None:
-        stamp = sim_stamp(self.cell.time)
+        stamp = self._stamp()
         scene = self._scene()
         if (self._frame is None or self._frame[0].shape != scene.shape
                 or np.abs(self._frame[0] - scene).max() > SCENE_TOL):  # render what changed
@@ -201,7 +256,7 @@ class SimNode(Node):
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:
             times, pos = trajectory_from_msg(msg, self.cell.arm.joint_positions())
-            self.cell.follow_trajectory(ur5e.JOINT_NAMES, times, pos)
+            self.cell.follow_trajectory(kinematics.JOINT_NAMES, times, pos)
         except ValueError as e:
             self.get_logger().warn(f'rejected joint trajectory: {e}')
 
@@ -219,8 +274,13 @@ class SimNode(Node):
     def _on_spawn(self, req: SpawnObject.Request,
                   res: SpawnObject.Response) -> SpawnObject.Response:
         def work() -> str:
+            if req.shape and req.polygon.points:
+                raise ValueError('give a shape or a polygon, not both')
             if req.shape:
                 poly, name = shapes.get(req.shape), req.shape
+            elif req.polygon.points:
+                poly = fp_polygon.as_polygon(msg_to_polygon(req.polygon))
+                name = f'polygon_{polygon_key(poly)[:8]}'
             else:
                 poly, name = random_objects.generate(req.seed), f'random_{req.seed}'
             pose = None
@@ -235,7 +295,7 @@ class SimNode(Node):
             res.x, res.y, res.yaw = (float(v) for v in pose)
             self._object_pub.publish(String(data=name))
             return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
-        return self._serve('/sim/spawn_object', work, res)
+        return self._serve('sim/spawn_object', work, res)
 
     def _lifted_by(self) -> float:
         """Height (m) of the object's base above the table top."""
@@ -253,6 +313,8 @@ class SimNode(Node):
 
     def _on_disturb(self, req: Disturb.Request, res: Disturb.Response) -> Disturb.Response:
         def work() -> str:
+            if req.certify:
+                return certify()
             lo, hi, dur = req.force_min, req.force_max, req.duration
             if not all(math.isfinite(v) for v in (lo, hi, dur)):
                 raise ValueError('force_min, force_max and duration must be finite')
@@ -260,12 +322,7 @@ class SimNode(Node):
                 raise ValueError(f'need 0 <= force_min <= force_max <= 100 N, got {lo}, {hi}')
             if not 0.0 < dur <= 60.0:
                 raise ValueError(f'duration must be in (0, 60] s, got {dur}')
-            if self.cell.object is None:
-                raise ValueError('no object spawned')
-            lift = self._lifted_by()
-            if lift < LIFTED:
-                raise ValueError(f'nothing is grasped: the object is {1e3 * lift:.1f} mm '
-                                 'above the table')
+            self._check_grasped()
             rng = np.random.default_rng(req.seed)
             res.force = float(copy.deepcopy(rng).uniform(lo, hi))  # the cell draws it first
             before = self.cell.object_pose_in_gripper()
@@ -276,7 +333,28 @@ class SimNode(Node):
             res.held = bool(held and self._lifted_by() >= LIFTED)
             return (f'held={res.held} after {res.force:.2f} N for {dur:g} s: moved '
                     f'{1e3 * res.displacement:.2f} mm, {math.degrees(res.rotation):.2f} deg')
-        return self._serve('/sim/disturb', work, res)
+
+        def certify() -> str:
+            self._check_grasped()
+            c = self.cell.certify(np.random.default_rng(req.seed))
+            res.held, res.form_closure = bool(c.certified), bool(c.form_closure)
+            res.force = float(self.cell.cfg['certification']['force'])
+            res.displacement = max((p.displacement for p in c.pushes), default=0.0)
+            res.rotation = max((p.rotation for p in c.pushes), default=0.0)
+            return (f'certified={c.certified}: form closure {c.form_closure}, '
+                    f'{len(c.pushes)} of 2 pushes of {res.force:g} N without friction, '
+                    f'moved up to {1e3 * res.displacement:.2f} mm, '
+                    f'{math.degrees(res.rotation):.2f} deg')
+        return self._serve('sim/disturb', work, res)
+
+    def _check_grasped(self) -> None:
+        """Raise ValueError unless an object is lifted in the gripper."""
+        if self.cell.object is None:
+            raise ValueError('no object spawned')
+        lift = self._lifted_by()
+        if lift < LIFTED:
+            raise ValueError(f'nothing is grasped: the object is {1e3 * lift:.1f} mm '
+                             'above the table')
 
     def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
         """Run a request: success + message, or success false + the reason; never raise."""
@@ -289,35 +367,21 @@ class SimNode(Node):
         except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
             res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
             self.get_logger().error(f'{name}: {traceback.format_exc()}')
+        self._sample_joints()
         self._resync()
         return res
 
     def destroy_node(self) -> None:
-        """Release the physics client with the node."""
+        """Stop the joint states, release the physics client with the node."""
+        self._stop.set()
+        self._heartbeat.join(1.0)
         self.cell.close()
         super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:
     """Run sim_node until Ctrl-C or shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as e:  # a bad parameter at start-up
-        print(f'sim_node: {e}', file=sys.stderr)
-        raise SystemExit(2) from e
-    except Exception:
-        if rclpy.ok():
-            raise
-        # else: a callback raced the Ctrl-C shutdown of the context; that is a clean exit
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimNode, 'sim_node', args)
 
 
 if __name__ == '__main__':

@@ -10,15 +10,16 @@ import os
 
 import numpy as np
 import pytest
-from fourpin_gqs.conversions import msg_to_image, msg_to_polygon
-from fourpin_gqs.processes import ClientGraph
+from fourpin_ros.conversions import msg_to_image, msg_to_polygon, polygon_to_msg
+from fourpin_ros.processes import ClientGraph
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fourpin.gripper import default_spec
-from fourpin.sim import gripper as sim_gripper
-from fourpin.sim import ur5e
+from fourpin import kinematics
+from fourpin import polygon as fp_polygon
+from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
+from fourpin.gripper import default_spec, params_from_joints
 from fourpin.vision.camera import CameraModel
 from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, SpawnObject
@@ -79,8 +80,8 @@ def test_camera_image_shape_and_rate(graph):
 def test_joint_states_list_arm_then_gripper(graph):
     """/joint_states names the six UR5e joints first, then the gripper's."""
     names = list(graph.joints[-1].name)
-    assert names[:6] == list(ur5e.JOINT_NAMES)
-    assert set(sim_gripper.JOINT_NAMES) <= set(names[6:])
+    assert names[:6] == list(kinematics.JOINT_NAMES)
+    assert set(GRIPPER_JOINTS) <= set(names[6:])
 
 
 def test_spawn_named_and_random_objects(graph):
@@ -93,6 +94,23 @@ def test_spawn_named_and_random_objects(graph):
                       SpawnObject.Request(shape='', seed=7, random_pose=True))
     assert res2.success, res2.message
     assert res2.object_name != 'cross'
+
+
+def test_spawn_a_polygon_and_refuse_a_bad_one(graph):
+    """/sim/spawn_object takes the user's own outline (object frame, m), validated."""
+    square = [[-0.02, -0.015], [0.02, -0.015], [0.02, 0.015], [-0.02, 0.015]]
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        polygon=polygon_to_msg(np.array(square)), random_pose=True))
+    assert res.success, res.message
+    assert res.object_name.startswith('polygon_')
+    assert abs(abs(fp_polygon.area(msg_to_polygon(res.polygon))) - 0.04 * 0.03) < 1e-9
+    bowtie = [[0.0, 0.0], [0.03, 0.03], [0.03, 0.0], [0.0, 0.03]]
+    bad = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        polygon=polygon_to_msg(np.array(bowtie)), random_pose=True))
+    assert not bad.success and 'self-intersection' in bad.message
+    both = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        shape='H', polygon=polygon_to_msg(np.array(square)), random_pose=True))
+    assert not both.success and 'not both' in both.message
 
 
 @pytest.mark.parametrize('request_fields, reason', [
@@ -120,15 +138,24 @@ def test_bad_disturb_requests_get_clear_errors(graph, request_fields):
     assert not res.success and res.message
 
 
+def test_certify_refuses_when_nothing_is_grasped(graph):
+    """The certify mode needs a lifted object; it answers with the reason."""
+    ok = graph.call(SpawnObject, '/sim/spawn_object',
+                    SpawnObject.Request(shape='H', seed=1, random_pose=True))
+    assert ok.success, ok.message
+    res = graph.call(Disturb, '/sim/disturb', Disturb.Request(certify=True))
+    assert not res.success and 'nothing is grasped' in res.message
+
+
 def test_arm_follows_a_joint_trajectory(graph):
     """A JointTrajectory on the UR driver's topic moves the arm to its last point."""
-    start = graph.joint_positions(ur5e.JOINT_NAMES)
+    start = graph.joint_positions(kinematics.JOINT_NAMES)
     goal = start + np.array([0.1, -0.05, 0.05, 0.0, 0.0, 0.2])
-    msg = JointTrajectory(joint_names=list(ur5e.JOINT_NAMES))
+    msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
     msg.points.append(JointTrajectoryPoint(positions=goal.tolist()))
     msg.points[-1].time_from_start.sec = 1
     graph.trajectory.publish(msg)
-    assert graph.spin_until(lambda: np.abs(graph.joint_positions(ur5e.JOINT_NAMES)
+    assert graph.spin_until(lambda: np.abs(graph.joint_positions(kinematics.JOINT_NAMES)
                                            - goal).max() < 0.01, 30.0)
 
 
@@ -139,7 +166,7 @@ def test_gripper_follows_commands_and_ignores_bad_ones(graph):
     graph.gripper.publish(GripperCommand(p1=0.03, p2=0.05, q=q_open, r=0.01, max_effort=0.0))
 
     def params():
-        return sim_gripper.params_from_joints(graph.joint_positions(sim_gripper.JOINT_NAMES))
+        return params_from_joints(graph.joint_positions(GRIPPER_JOINTS))
 
     def reached():
         p = params()

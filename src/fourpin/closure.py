@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from fourpin import config
+from fourpin import polygon as P
 
 
 def _tol() -> float:
@@ -118,3 +119,28 @@ def is_form_closure(contact_points: np.ndarray, normals: np.ndarray,
     if method == "lp":
         return form_closure_lp(contact_points, normals)
     raise ValueError(f"unknown closure method {method!r}; use 'exact' or 'lp'")
+
+
+def pins_form_closure(polygon: np.ndarray, pins: np.ndarray, touches: np.ndarray) -> bool:
+    """First-order form closure (Trinkle's LP) of round pins at reported contact points.
+
+    ``pins`` (k, 2) are the pin centres and ``touches`` (m, 2) the points where something
+    (a simulation) reports them touching, both in the polygon's frame (m). A reported
+    point names only the edge it lies on (the nearest) and its pin (the nearest centre):
+    the contact is that edge's point nearest to the pin centre and the pin pushes along
+    centre -> contact (a disc's normal, on the edge or at its end vertex), so noise in
+    where along an edge a contact is reported cannot tilt its normal. A pin in a concave
+    corner is reported on both of its edges. Fewer than four contacts are never a planar
+    form closure.
+    """
+    pins = np.asarray(pins, dtype=float).reshape(-1, 2)
+    touches = np.asarray(touches, dtype=float).reshape(-1, 2)
+    if len(touches) < 4 or not len(pins):
+        return False
+    _, _, edge = P.nearest_boundary(polygon, touches)
+    centre = pins[np.argmin(np.linalg.norm(touches[:, None] - pins[None], axis=-1), axis=1)]
+    v = np.asarray(polygon, dtype=float)
+    a, b = v[edge], np.roll(v, -1, axis=0)[edge]
+    t = np.clip(np.sum((centre - a) * (b - a), axis=1) / np.sum((b - a) ** 2, axis=1), 0, 1)
+    contact = a + t[:, None] * (b - a)
+    return form_closure_lp(contact, contact - centre)

@@ -74,17 +74,24 @@ class _Entry:
 class GraspScorer:
     """Per-object GQS, closing and settling (module docstring); caches per object and setting."""
 
-    def __init__(self, polygon: np.ndarray, spec: GripperSpec | None = None) -> None:
-        """Validate ``polygon`` (object frame, m) and tabulate its silhouette."""
+    def __init__(self, polygon: np.ndarray, spec: GripperSpec | None = None,
+                 gamma_step: float | None = None, du: float | None = None) -> None:
+        """Validate ``polygon`` (object frame, m) and tabulate its silhouette.
+
+        ``gamma_step`` (rad) and ``du`` (m) are the silhouette tables' steps (default
+        ``config/planner.yaml``); the default region grid keeps its size in rad and m.
+        """
         self.spec = spec or default_spec()
         self.polygon = P.as_polygon(polygon, spec=self.spec)
         cfg = config.load("planner")
         self.contact_tol = float(cfg["contact_tol"])
-        self._strides = (int(cfg["region"]["gamma_stride"]), int(cfg["region"]["x_stride"]))
+        self.silhouette = Silhouette(self.polygon, self.spec, gamma_step, du)
+        self._strides = self.silhouette.strides(
+            np.deg2rad(cfg["silhouette"]["gamma_step_deg"]) * cfg["region"]["gamma_stride"],
+            cfg["silhouette"]["du"] * cfg["region"]["x_stride"])
         self._round = float(cfg["gqs_round"])
         self._size = int(cfg["gqs_cache_size"])
         self._q_star_tries = int(cfg["q_star_tries"])
-        self.silhouette = Silhouette(self.polygon, self.spec)
         self._cache: OrderedDict[tuple[int, int, int], _Entry] = OrderedDict()
 
     # -- caches -----------------------------------------------------------------------
@@ -218,6 +225,22 @@ class GraspScorer:
             if hx < precision:
                 break
         return float(x), float(np.mod(gamma, 2 * np.pi))
+
+    def snap(self, p1: float, p2: float, r: float, x: float,
+             gamma: float) -> tuple[float, float] | None:
+        """The four-contact corner (U(a) = U(b), L(c) = L(d)) that Newton reaches from
+        (x, gamma), when it is a local minimum of the exact q (no lower value 20 um /
+        0.006 deg around it); else None (then :meth:`refine` searches). The fast path of
+        aiming from a coarse valley cell."""
+        xn, gn = self._corner(p1, p2, r, x, gamma)
+        if xn is None:
+            return None
+        off = np.array([-1.0, 0.0, 1.0])
+        ox, og = (a.ravel() for a in np.meshgrid(off * 2e-5, off * 1e-4, indexing="ij"))
+        qs = self._q_exact(p1, p2, r, xn + ox, gn + og)
+        if not np.isfinite(qs[4]) or np.any(qs < qs[4] - 1e-12):
+            return None
+        return float(xn), float(np.mod(gn, 2 * np.pi))
 
     def _corner(self, p1: float, p2: float, r: float, x: float,
                 gamma: float) -> tuple[float | None, float]:

@@ -14,6 +14,10 @@ import numpy as np
 from fourpin import config
 
 PARAM_NAMES = ("p1", "p2", "q", "r")
+JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint",
+               "pin1_joint", "pin2_joint", "pin3_joint", "pin4_joint")
+"""The gripper's joints as listed in joint states (after the six UR5e joints): the two
+centre axes (q/2 each) and the four pin slides (each pin's x in {G}), in metres."""
 
 
 @dataclass(frozen=True)
@@ -108,3 +112,17 @@ def params_from_pins(pins: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     if np.any(np.abs((x1 + x2 + x3 + x4) / 4) > tol):
         raise ValueError("pin layout not centred on the gripper frame origin")
     return np.stack([p1, p2, q, r], axis=-1)
+
+
+def joint_targets(params: GripperParams) -> np.ndarray:
+    """Joint positions (6,) in ``JOINT_NAMES`` order realising (p1, p2, q, r), metres."""
+    q = params.q
+    return np.concatenate([[q / 2, q / 2], pins_from_params(params.as_array())[:, 0]])
+
+
+def params_from_joints(j: np.ndarray) -> GripperParams:
+    """(p1, p2, q, r) from the 6 joint positions, metres."""
+    j = np.asarray(j, float)
+    x1, x2, x3, x4 = j[2:]
+    return GripperParams(p1=x2 - x1, p2=x4 - x3, q=j[0] + j[1],
+                         r=(x1 + x2) / 2 - (x3 + x4) / 2)

@@ -74,10 +74,15 @@ class _Search:
     """One object's planning state: the scorer and the coarse-grid settings."""
 
     def __init__(self, scorer: GraspScorer, fine: bool = False) -> None:
-        cfg = config.load("planner")["planner"]
+        full = config.load("planner")
+        cfg = full["planner"]
         self.scorer = scorer
         self.sil = scorer.silhouette
-        self.gs, self.xs = int(cfg["coarse_gamma_stride"]), int(cfg["coarse_x_stride"])
+        # the coarse grid in rad and m (strides of the default tables), on these tables
+        tab = full["silhouette"]
+        self.gs, self.xs = self.sil.strides(
+            np.deg2rad(tab["gamma_step_deg"]) * int(cfg["coarse_gamma_stride"]),
+            float(tab["du"]) * int(cfg["coarse_x_stride"]))
         self.k = int(cfg["window"])
         self.n_cand = int(cfg["candidates"])
         self.rounds = int(cfg["refine_rounds"])
@@ -119,11 +124,22 @@ class _Search:
         gam = self.sil.gammas[::self.gs]
         return depth[keep], xs[j[keep]], gam[i[keep]]
 
-    def verify(self, c: _Candidate) -> _Candidate | None:
+    def verify(self, c: _Candidate, fast: bool = False) -> _Candidate | None:
         """Refine a candidate to exact contact; the candidate at that pose if it is a form
-        closure with all pins on the contour, else None."""
+        closure with all pins on the contour, else None. ``fast`` tries the Newton corner
+        (:meth:`GraspScorer.snap`) first, and the stencil search where it is no grasp."""
+        snapped = self.scorer.snap(c.p1, c.p2, c.r, c.x, c.gamma) if fast else None
+        if snapped is not None:
+            done = self._verified(c, *snapped)
+            if done is not None:
+                return done
+        x, g = self.scorer.refine(c.p1, c.p2, c.r, c.x, c.gamma, hx=self.dx, hg=self.dg)
+        return self._verified(c, x, g)
+
+    def _verified(self, c: _Candidate, x: float, g: float) -> _Candidate | None:
+        """``c`` at the exact pose (x, gamma) if it is a form closure there with all pins
+        touching to ``exact_tol``, else None."""
         sc = self.scorer
-        x, g = sc.refine(c.p1, c.p2, c.r, c.x, c.gamma, hx=self.dx, hg=self.dg)
         q, y = sc.close(c.p1, c.p2, c.r, x, g)
         q_lo, q_hi = self.ranges["q"]
         if not np.isfinite(q) or not q_lo <= q <= q_hi:
@@ -203,12 +219,46 @@ def plan(polygon: np.ndarray, scorer: GraspScorer | None = None) -> PlannedGrasp
             break
     if best is None:
         return None
-    best = search.refine_params(best)
+    return _planned(scorer, search.refine_params(best), t0)
+
+
+def aim(polygon: np.ndarray, settings: np.ndarray,
+        scorer: GraspScorer | None = None) -> PlannedGrasp | None:
+    """The planner's search restricted to given gripper settings, e.g. a learned policy's
+    proposals: the deepest verified form-closure grasp over ``settings`` ((K, 3): p1, p2,
+    r in m), at its valley's bottom, or None.
+
+    For each setting the coarse valley candidates are refined to exact contact in order of
+    their depth bound (at most ``planner.aim_candidates``) and the first form closure at
+    least ``min_depth`` deep is its grasp; no (p1, p2, r) sweep, no refinement of the
+    setting. ``scorer`` (a :class:`GraspScorer` of the same polygon) reuses its tables.
+    """
+    t0 = time.perf_counter()
+    scorer = scorer or GraspScorer(polygon)
+    search = _Search(scorer)
+    tries = int(config.load("planner")["planner"]["aim_candidates"])
+    best = None
+    for p1, p2, r in np.asarray(settings, dtype=float).reshape(-1, 3):
+        p1, p2, r = float(p1), float(p2), float(r)
+        depth, x, g = search.minima(p1, p2, r)
+        for k in np.argsort(-depth, kind="stable")[:tries]:
+            c = search.verify(_Candidate(float(depth[k]), p1, p2, r, float(x[k]), float(g[k])),
+                              fast=True)
+            if c is not None and c.depth >= search.min_depth:
+                if best is None or c.depth > best.depth:
+                    best = c
+                break
+    return None if best is None else _planned(scorer, best, t0, score=False)
+
+
+def _planned(scorer: GraspScorer, best: _Candidate, t0: float,
+             score: bool = True) -> PlannedGrasp:
+    """The :class:`PlannedGrasp` of a verified candidate (q and y closed exactly); its
+    ``gqs`` is Eq. 5 when ``score``, else NaN (the global valley q* costs a region)."""
     q, y = scorer.close(best.p1, best.p2, best.r, best.x, best.gamma)
     params = GripperParams(best.p1, best.p2, float(q), best.r)
     pose = (float(best.x), float(y), float(best.gamma))
-    ev = scorer.evaluate(params, pose)
+    gqs = scorer.evaluate(params, pose).gqs if score else float("nan")
     pins = inverse_transform_points(pins_from_params(params.as_array()), *pose)
-    return PlannedGrasp(params, pose, pins, float(ev.gqs), bool(ev.form_closure),
-                        time.perf_counter() - t0, float(best.depth),
-                        float(scorer.spec.pin_radius))
+    return PlannedGrasp(params, pose, pins, float(gqs), True, time.perf_counter() - t0,
+                        float(best.depth), float(scorer.spec.pin_radius))

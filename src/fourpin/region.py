@@ -128,6 +128,15 @@ class Silhouette:
         self._upper_pad = np.pad(self.upper, pad, constant_values=-_MISS)
         self._lower_pad = np.pad(self.lower, pad, constant_values=_MISS)
 
+    def strides(self, gamma_step: float, x_step: float) -> tuple[int, int]:
+        """(gamma stride, x stride) of these tables nearest to a grid of ``gamma_step`` rad x
+        ``x_step`` m (at least 1; the gamma stride divides the table's orientations)."""
+        n_g = len(self.gammas)
+        gs = max(1, int(round(gamma_step / (2 * np.pi / n_g))))
+        while n_g % gs:
+            gs -= 1
+        return gs, max(1, int(round(x_step / self.du)))
+
     # -- geometry of the dilation ------------------------------------------------------
     def _prepare_pieces(self) -> None:
         """Outward edge offsets and convex-vertex normal cones in the object frame."""

@@ -33,7 +33,8 @@ def call(args: argparse.Namespace) -> int:
         while True:
             print(f"requester: making request: {request!r}\n")
             future = client.call_async(request)
-            rclpy.spin_until_future_complete(node, future)
+            while rclpy.ok() and not future.done():  # spin_once: flat over many calls
+                rclpy.spin_once(node, timeout_sec=0.1)
             if not future.done():  # interrupted
                 return 1
             if future.exception() is not None:

@@ -218,6 +218,11 @@ def disturbance_figure(path: Path, results: Path) -> dict[str, Any]:
             ax.plot([0.0, t["force_n"]], [100 * t["success_rate_any_contacts"],
                                           100 * t["success_rate_5n_any_contacts"]],
                     "^:", c=c, label=f"{_label(t)}, any contacts")
+        if "success_rate_certified" in t:                  # form, not friction
+            cert = [100 * t["success_rate_certified"], 100 * t["success_rate_5n_certified"]]
+            ax.plot([0.0, t["force_n"]], cert, "*-.", c=c, ms=9,
+                    label=f"{_label(t)}, certified")
+            lowest = min(lowest, *cert)
     for (name, row), c in zip(PAPER_ROWS.items(), ("0.3", "0.6"), strict=True):
         ax.plot([0, 5], [row["success_rate"] * 100, row["success_rate_5n"] * 100], "s--",
                 c=c, mfc="none", label=f"paper: {name}")

@@ -9,9 +9,12 @@ Trials differ by the placement error and the force (direction uniform, magnitude
 in the column's range), seeded by ``(seed, shape, column, trial)``.
 
 ``--friction near_zero`` repeats the experiment with frictionless pins and table: holds
-then come from form alone. The table prints beside the paper's; ``--json`` prints one
-JSON object with ``success_rate`` (no disturbance), ``success_rate_1n``,
-``success_rate_5n``, ``success_rate_overall``, per-shape ``rows`` and
+then come from form alone. Every trial is also *certified* where the push left it
+(:meth:`fourpin.sim.disturbance.DisturbanceRig.certify`: closed again without friction,
+5 N at and off the centre of mass, closure of the contacts): ``certified`` = held and
+certified. The table prints beside the paper's; ``--json`` prints one JSON object with
+``success_rate`` (no disturbance), ``success_rate_1n``, ``success_rate_5n``,
+``success_rate_overall``, their ``*_certified`` twins, per-shape ``rows`` and
 ``planning_time_s`` (mean). Units: m, rad, N, s.
 """
 
@@ -113,6 +116,7 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
         for col in COLUMNS:
             trials_ = results.get(name, {}).get(col, [])
             row[col] = sum(bool(r["held"]) for r in trials_)
+            row[f"{col}_certified"] = sum(bool(r["certified"]) for r in trials_)
             row[f"{col}_max_displacement_m"] = max((r["displacement"] for r in trials_),
                                                   default=float("nan"))
             row[f"{col}_max_push_displacement_m"] = max(
@@ -120,11 +124,15 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
         rows.append(row)
     total = len(names) * trials
     rate = {col: sum(r[col] for r in rows) / total for col in COLUMNS}
+    cert = {col: sum(r[f"{col}_certified"] for r in rows) / total for col in COLUMNS}
     return {
         "friction": friction, "trials": trials, "seed": seed,
         "success_rate": rate["none"], "success_rate_1n": rate["1n"],
         "success_rate_5n": rate["5n"],
         "success_rate_overall": sum(rate.values()) / len(COLUMNS),
+        "success_rate_certified": cert["none"], "success_rate_1n_certified": cert["1n"],
+        "success_rate_5n_certified": cert["5n"],
+        "success_rate_overall_certified": sum(cert.values()) / len(COLUMNS),
         "planning_time_s": float(np.mean([plans[n][1] for n in names])),
         "paper": {"success_rate_overall": _paper_overall(),
                   "rows": {n: dict(zip(COLUMNS, v, strict=True)) for n, v in PAPER.items()}},
@@ -151,6 +159,10 @@ def format_table(res: dict[str, Any]) -> str:
                  f" 1-5 N {res['success_rate_5n']:.1%}, overall "
                  f"{res['success_rate_overall']:.1%} (paper overall "
                  f"{res['paper']['success_rate_overall']:.1%}, 'all objects' 95.0%)")
+    lines.append(f"certified (form, not friction): none {res['success_rate_certified']:.1%}, "
+                 f"0-1 N {res['success_rate_1n_certified']:.1%}, 1-5 N "
+                 f"{res['success_rate_5n_certified']:.1%}, overall "
+                 f"{res['success_rate_overall_certified']:.1%}")
     lines.append(f"mean planning time {res['planning_time_s']:.2f} s")
     return "\n".join(lines)
 

@@ -27,6 +27,12 @@ sequence as the ROS ``grasp_node``:
    random direction for the same duration, on the same grasp: the success-vs-disturbance
    curve beyond the table's column (does not change the 5 N result).
 
+9. **certify** (after step 7, before the ``beyond`` forces; whenever the object stayed in
+   the hand through step 6): :meth:`GraspCell.certify` removes friction, carries the
+   object's weight and pushes 5 N at and off the centre of mass, and tests the closure of
+   the contacts reached (:mod:`fourpin.sim.push`): ``certified`` tells form from
+   friction, which holds ~12 N here.
+
 Success requires all four pins to touch the object after the close (step 5): a grasp on
 fewer pins is not a form closure, whatever friction makes of it. The paper counts an
 object that "stayed stable"; so a grasp that failed step 5 only on its contacts but
@@ -41,12 +47,19 @@ plan again), up to N closes; the last close is lifted whatever its contacts. The
 then sees the object in a turned canonical frame (``REGRASP_TURNS``: its other end
 first), as the same view would give the same failed grasp again.
 
-Trial seeds are ``(seed, object, trial)``, so both methods see the same object poses and
+Methods: ``planner`` (the synthetic planner on the camera's contour), ``policy`` (the
+learned method: VAE+PPO proposals aimed at their valleys' bottoms,
+:meth:`fourpin.learn.policy.GraspPolicy.plan`) and ``plain_policy`` (the VAE+PPO action
+alone, as in the paper). Objects come from ``--set`` (:func:`fourpin.random_objects.object_set`:
+``test`` by default; ``validation`` for choosing settings; ``test2``, ``family:<name>``).
+
+Trial seeds are ``(seed, object, trial)``, so all methods see the same object poses and
 forces. Planning time is the mean wall time of step 4's timed call. The result prints
 beside the paper's rows; ``--json`` prints one JSON object with ``success_rate``,
-``success_rate_5n`` and ``planning_time_s`` (the contract), ``--out`` also writes it and
-journals finished objects to ``<out>.partial.jsonl``: rerunning a killed command resumes.
-Units: m, rad, N, s.
+``success_rate_5n``, ``success_rate_certified`` and ``planning_time_s`` (the contract),
+plus ``policy_sha256`` for the learned methods and the ``command``; ``--out`` also writes
+it and journals finished objects to ``<out>.partial.jsonl``: rerunning a killed command
+resumes. Units: m, rad, N, s.
 """
 
 from __future__ import annotations
@@ -62,12 +75,18 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
 
-METHODS = ("planner", "policy")
+from fourpin.planar import deviation, inverse
+
+if TYPE_CHECKING:
+    from fourpin.sim.push import Certification
+
+METHODS = ("planner", "policy", "plain_policy")
+POLICY_METHODS = ("policy", "plain_policy")
 CONTOURS = ("camera", "true")
 SEARCH_HEIGHT = 0.45  # m, {G} above the table in the locating view (sees the whole workspace)
 # rad, turn of the policy's canonical frame per attempt: a re-grasp of the same view
@@ -106,6 +125,13 @@ class Trial:
     drift: tuple[tuple[float, float], ...]  # (m, rad) object motion in {G}: hold, 5 N, ...
     failure: str               # "" on full success, else the first stage that failed
     message: str
+    # form, not friction (step 9): held without force, then frictionless pushes at and off
+    # the CoM held and the reached contacts are a form closure; only for held_any grasps
+    certified: bool = False
+    reached_closure: bool = False
+    certify_drift: tuple[tuple[float, float], ...] = ()  # (m, rad) after each push
+    source: str = ""           # where the grasp came from: planner, aimed or plain (policy)
+    depth: float = 0.0         # m, its valley's depth bound (0: plain, no valley)
 
 
 class Runner:
@@ -129,7 +155,7 @@ class Runner:
             raise ValueError(f"attempts must be >= 1, got {attempts}")
         self.method, self.contour, self.attempts = method, contour, int(attempts)
         self.policy = None
-        if method == "policy":
+        if method in POLICY_METHODS:
             from fourpin.learn.policy import GraspPolicy
 
             self.policy = GraspPolicy.load(policy_path)
@@ -138,7 +164,7 @@ class Runner:
     def _locate(self) -> np.ndarray:
         """World (x, y) of the object's area centroid, from the high search view."""
         from fourpin import polygon as P
-        from fourpin.sim.pybullet_world import FLIP_X, translation
+        from fourpin.frames import FLIP_X, translation
         from fourpin.vision.contour import polygon_from_image
 
         cell = self.cell
@@ -153,8 +179,9 @@ class Runner:
         return (cell.gripper_pose() @ np.array([c[0], c[1], depth, 1.0]))[:2]
 
     def _plan(self, rgb: np.ndarray, attempt: int = 0
-              ) -> tuple[Any, tuple[float, float, float], float] | None:
-        """(params, object-frame pose in {G}, planning time s) for the view image, or None.
+              ) -> tuple[Any, tuple[float, float, float], float, str, float] | None:
+        """(params, object-frame pose in {G}, planning time s, source: "planner" or the
+        policy's ``PolicyGrasp.source``, valley depth m) for the view image, or None.
 
         The returned pose is that of the view frame (``GraspCell.view_frame``) in {G}. A
         re-grasp (``attempt`` > 0) of the policy sees the object turned by
@@ -164,8 +191,10 @@ class Runner:
             from fourpin.vision.contour import polygon_from_image
 
             return _plan_polygon(polygon_from_image(rgb, self.cell.camera_model()))
-        g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)])
-        return g.params, _inverse_planar(g.grasp_in_view), float(g.planning_time_s)
+        g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)],
+                             aim=self.method == "policy")
+        return (g.params, inverse(g.grasp_in_view), float(g.planning_time_s), g.source,
+                g.depth)
 
     def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
               beyond: tuple[float, ...] = ()) -> Trial:
@@ -179,19 +208,22 @@ class Runner:
 
         def push(f: float) -> bool:
             """Disturb with exactly ``f`` N; record the object's motion in {G}."""
-            from fourpin.sim.disturbance import deviation
-
             before = cell.object_pose_in_gripper()
             held = cell.disturb(force_range=(f, f), rng=forces)
             drift.append(deviation(cell.object_pose_in_gripper(), before))
             return held
 
+        def certify() -> Certification:
+            return cell.certify(np.random.default_rng([seed, index, k, 2]))
+
         def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
                  grasped: bool = False, held: bool = False, held_any: bool = False,
-                 held_5n_any: bool = False) -> Trial:
+                 held_5n_any: bool = False, cert: Certification | None = None) -> Trial:
             return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond),
                          held_any, held_5n_any, max(len(times), 1), t, tuple(drift), stage,
-                         msg)
+                         msg, *_certified(cert), source=source, depth=depth)
+
+        source, depth = "", 0.0
 
         times: list[float] = []
         for attempt in range(self.attempts):
@@ -203,7 +235,7 @@ class Runner:
                 return fail("vision", str(e))
             if planned is None:
                 return fail("no_grasp", "the planner found no form-closure grasp")
-            params, pose, dt = planned
+            params, pose, dt, source, depth = planned
             times.append(dt)
             dt = float(np.mean(times))
             last = attempt == self.attempts - 1
@@ -220,21 +252,24 @@ class Runner:
             held_any = out.in_hand and push(0.0)
             held_5n_any = held_any and push(force)
             return fail(stage, out.message, dt, planned=True, held_any=held_any,
-                        held_5n_any=held_5n_any)
+                        held_5n_any=held_5n_any, cert=certify() if held_any else None)
         if not push(0.0):
             return fail("hold", "moved without force", dt, planned=True, grasped=True)
         if not push(force):
             return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
-                        grasped=True, held=True, held_any=True)
+                        grasped=True, held=True, held_any=True, cert=certify())
+        cert = certify()
         held_beyond, still = [], True
         for f in beyond:
             still = still and push(f)
             held_beyond.append(still)
         return Trial(index, k, True, True, True, True, tuple(held_beyond), True, True,
-                     len(times), dt, tuple(drift), "", out.message)
+                     len(times), dt, tuple(drift), "", out.message, *_certified(cert), source,
+                     depth)
 
     def _view_and_plan(self, poly: np.ndarray, attempt: int
-                       ) -> tuple[tuple[Any, tuple[float, float, float], float] | None,
+                       ) -> tuple[tuple[Any, tuple[float, float, float], float, str, float]
+                                  | None,
                                   np.ndarray | None]:
         """(the plan of :meth:`_plan` or None, the world frame its pose refers to): from
         the camera, or (``contour`` "true") from ``poly`` in the object's own frame (None:
@@ -249,22 +284,32 @@ class Runner:
         self.cell.close()
 
 
-def _plan_polygon(poly: np.ndarray) -> tuple[Any, tuple[float, float, float], float] | None:
-    """(params, pose of the polygon's frame in {G}, planning time s) of the synthetic
-    planner's grasp of ``poly``, or None when it finds none."""
+def _plan_polygon(poly: np.ndarray
+                  ) -> tuple[Any, tuple[float, float, float], float, str, float] | None:
+    """(params, pose of the polygon's frame in {G}, planning time s, "planner", valley
+    depth m) of the synthetic planner's grasp of ``poly``, or None when it finds none."""
     from fourpin.planner import plan
 
     t0 = time.perf_counter()
     g = plan(poly)
     dt = time.perf_counter() - t0
-    return None if g is None else (g.params, g.pose, dt)
+    return None if g is None else (g.params, g.pose, dt, "planner", g.depth)
 
 
-def _inverse_planar(pose: tuple[float, float, float]) -> tuple[float, float, float]:
-    """Inverse of a planar pose (x, y, theta): {A} in {B} -> {B} in {A} (m, rad)."""
-    x, y, t = (float(v) for v in pose)
-    c, s = np.cos(t), np.sin(t)
-    return -c * x - s * y, s * x - c * y, -t
+def _certified(cert: Certification | None) -> tuple[bool, bool, tuple[tuple[float, float], ...]]:
+    """(certified, reached closure, drift per push) of a certification, or of none."""
+    if cert is None:
+        return False, False, ()
+    return (cert.certified, cert.form_closure,
+            tuple((p.displacement, p.rotation) for p in cert.pushes))
+
+
+def command_line() -> str:
+    """The command that is running, as typed (``fourpin ...``), for a result's record."""
+    import shlex
+    import sys
+
+    return " ".join(["fourpin", *map(shlex.quote, sys.argv[1:])])
 
 
 # One runner per worker process, built by the pool's initializer.
@@ -289,7 +334,8 @@ def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: 
 
 def _trial_from_json(d: dict[str, Any]) -> Trial:
     """A :class:`Trial` back from its ``asdict`` JSON."""
-    d = dict(d, held_beyond=tuple(d["held_beyond"]), drift=tuple(map(tuple, d["drift"])))
+    d = dict(d, held_beyond=tuple(d["held_beyond"]), drift=tuple(map(tuple, d["drift"])),
+             certify_drift=tuple(map(tuple, d["certify_drift"])))
     return Trial(**d)
 
 
@@ -302,13 +348,22 @@ def fingerprint(method: str, policy_path: str | None = None) -> str:
 
     h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper"),
                                    [f.name for f in fields(Trial)]], sort_keys=True).encode())
-    if method == "policy":
-        from fourpin.learn.dataset import resolve
-
-        path = resolve(policy_path or config.load("learn")["ppo"]["out"])
-        if path.is_file():
-            h.update(path.read_bytes())
+    if method in POLICY_METHODS:
+        h.update(json.dumps(config.load("learn").get("aim"), sort_keys=True).encode())
+        digest = policy_sha256(policy_path)
+        if digest is not None:
+            h.update(digest.encode())
     return h.hexdigest()[:16]
+
+
+def policy_sha256(policy_path: str | None = None) -> str | None:
+    """SHA-256 (hex) of the policy file (default ``ppo.out`` of config/learn.yaml), or
+    None when it does not exist."""
+    from fourpin import config
+    from fourpin.learn.dataset import resolve
+
+    path = resolve(policy_path or config.load("learn")["ppo"]["out"])
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
 class Journal:
@@ -349,8 +404,10 @@ class Journal:
 def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
         beyond: tuple[float, ...] = (), contour: str = "camera",
-        journal: Path | None = None, attempts: int = 1) -> dict[str, Any]:
-    """Run Table 2 for ``method``; return the JSON-able result (module docstring).
+        journal: Path | None = None, attempts: int = 1,
+        object_set: str = "test") -> dict[str, Any]:
+    """Run Table 2 for ``method`` on the first ``objects`` of ``object_set``; return the
+    JSON-able result (module docstring).
 
     With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
     and a rerun with the same settings only runs the trials still missing (also when it
@@ -361,8 +418,8 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     if contour not in CONTOURS or (contour == "true" and method != "planner"):
         raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the planner), "
                          f"got {contour!r}")
-    if objects < 1 or objects > 100 or trials < 1:
-        raise ValueError(f"need 1 <= objects <= 100 and trials >= 1, got {objects}, {trials}")
+    if objects < 1 or objects > 1000 or trials < 1:
+        raise ValueError(f"need 1 <= objects <= 1000 and trials >= 1, got {objects}, {trials}")
     if not np.isfinite(force) or force < 0:
         raise ValueError(f"force must be a non-negative number of newtons, got {force}")
     beyond = tuple(float(f) for f in beyond)
@@ -374,16 +431,16 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         raise ValueError(f"workers must be positive, got {workers}")
     if attempts < 1:
         raise ValueError(f"attempts must be >= 1, got {attempts}")
-    from fourpin.random_objects import test_set
+    from fourpin import random_objects
 
+    polys = random_objects.object_set(object_set, objects)   # ValueError for a bad name
     settings = {"method": method, "seed": seed, "force_n": force, "beyond": list(beyond),
                 "contour": contour, "policy": policy_path, "attempts": attempts,
-                "fingerprint": fingerprint(method, policy_path)}
+                "object_set": object_set, "fingerprint": fingerprint(method, policy_path)}
     log = Journal(journal, settings) if journal is not None else None
     results = {} if log is None else {i: t[:trials] for i, t in log.done.items() if i < objects}
     todo = [i for i in range(objects) if len(results.get(i, [])) < trials]
     resumed = sum(len(t) for t in results.values())
-    polys = test_set(objects)
     t0 = time.monotonic()
     bar = tqdm(total=objects * trials, initial=resumed, desc=f"table2 {method}",
                unit="trial", disable=not progress)
@@ -417,7 +474,18 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
                     time.monotonic() - t0, beyond)
     res["contour"] = contour if method == "planner" else "camera"
     res["attempts"] = attempts
+    res["object_set"] = object_set
+    if random_objects.family_of(object_set, 0) is not None:
+        by: dict[str, list[Trial]] = {}
+        for t in flat:
+            by.setdefault(random_objects.family_of(object_set, t.object), []).append(t)
+        res["by_family"] = {f: {"grasps": len(ts),
+                                "success_rate": sum(t.held for t in ts) / len(ts),
+                                "success_rate_certified": sum(t.certified for t in ts) / len(ts)}
+                            for f, ts in by.items()}
     res["resumed_trials"] = resumed
+    if method in POLICY_METHODS:
+        res["policy_sha256"] = policy_sha256(policy_path)
     return res
 
 
@@ -429,6 +497,8 @@ def summarise(method: str, results: list[Trial], objects: int, trials: int, seed
     held = sum(t.held for t in results)
     held_f = sum(t.held_5n for t in results)
     any_, any_f = sum(t.held_any for t in results), sum(t.held_5n_any for t in results)
+    cert = sum(t.certified for t in results)
+    cert_f = sum(t.certified and t.held_5n_any for t in results)
     times = np.array([t.planning_time_s for t in results if np.isfinite(t.planning_time_s)])
     return {
         "method": method, "objects": objects, "trials": trials, "grasps": n, "seed": seed,
@@ -438,9 +508,14 @@ def summarise(method: str, results: list[Trial], objects: int, trials: int, seed
         # the paper's criterion (lifted and still, however many pins touch)
         "success_rate_any_contacts": any_ / n, "success_rate_5n_any_contacts": any_f / n,
         "successes_any_contacts": any_, "successes_5n_any_contacts": any_f,
+        # form, not friction: held, then certified (frictionless pushes, reached closure)
+        "success_rate_certified": cert / n, "success_rate_5n_certified": cert_f / n,
+        "successes_certified": cert, "successes_5n_certified": cert_f,
         "planning_time_s": float(times.mean()) if times.size else None,
+        "planning_time_median_s": float(np.median(times)) if times.size else None,
         "planning_time_max_s": float(times.max()) if times.size else None,
         "planned_rate": sum(t.planned for t in results) / n,
+        "sources": dict(Counter(t.source for t in results if t.source)),
         "mean_attempts": sum(t.attempts for t in results) / n,
         "successes_after_regrasp": sum(t.held and t.attempts > 1 for t in results),
         "by_force": [{"force_n": 0.0, "success_rate": held / n},
@@ -479,6 +554,9 @@ def format_table(res: dict[str, Any]) -> str:
         lines.append(row("  any contacts (paper's)", res["objects"], res["grasps"],
                          res["successes_any_contacts"], res["successes_5n_any_contacts"],
                          None))
+    if "successes_certified" in res:
+        lines.append(row("  certified (form closure)", res["objects"], res["grasps"],
+                         res["successes_certified"], res["successes_5n_certified"], None))
     fails = ", ".join(f"{k} {v}" for k, v in sorted(res["failures"].items())) or "none"
     lines.append(f"failures by stage: {fails}; wall time {res['wall_s']:.0f} s "
                  f"({res['workers']} worker(s))")
@@ -490,7 +568,8 @@ def _cmd_table2(args: argparse.Namespace) -> int:
     journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
               args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal,
-              args.attempts)
+              args.attempts, args.set)
+    res["command"] = command_line()
     if out is not None:
         out.write_text(json.dumps(res, indent=1))
         if res["objects"] == 100 and res["trials"] >= 5:  # the full table: no more resuming
@@ -505,10 +584,14 @@ def _cmd_table2(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add ``fourpin table2`` to the command line."""
     p = subparsers.add_parser("table2", help="physics Table 2: planner or policy on held-out "
-                                             "objects, with and without 5 N")
+                                             "objects, with and without 5 N, certified")
     p.add_argument("--method", choices=METHODS, required=True, help="grasp source")
-    p.add_argument("--objects", type=int, default=100, help="held-out objects (1-100, "
+    p.add_argument("--objects", type=int, default=100, help="objects of the set (1-1000, "
                                                             "default 100)")
+    p.add_argument("--set", default="test",
+                   help="object set: test (default), test2, validation, training, "
+                        "families (the held-out families in turn) or family:NAME "
+                        "(fourpin.random_objects.object_set)")
     p.add_argument("--trials", type=int, default=5, help="trials per object (default 5)")
     p.add_argument("--force", type=float, default=5.0, help="disturbance force, N (default 5)")
     p.add_argument("--beyond", type=float, nargs="+", default=(), metavar="F",
@@ -519,7 +602,8 @@ def register(subparsers: Any) -> None:
                         "on which not all four pins touch, open, look and plan again")
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
-    p.add_argument("--policy", help="policy zip for --method policy (default models/policy.zip)")
+    p.add_argument("--policy", help="policy zip for the policy methods (default "
+                                    "models/policy.zip)")
     p.add_argument("--contour", choices=CONTOURS, default="camera",
                    help="planner input: the camera's recovered contour (default) or the "
                         "true cross-section (diagnostic)")

@@ -76,6 +76,11 @@ class Observer:
         the view with the principal axis' other sign (what a re-grasp tries). Raises
         ValueError for a non-RGB-uint8 image or when no object is seen.
         """
+        return self.observe(rgb, (turn,))[0]
+
+    def observe(self, rgb: np.ndarray, turns: tuple[float, ...]) -> list[Observation]:
+        """The observations of one camera image in each of ``turns`` (rad) of {C}, as
+        :meth:`__call__` gives them; the segmentation and moments are computed once."""
         img = np.asarray(rgb)
         if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
@@ -87,21 +92,26 @@ class Observer:
         hull = cv2.convexHull(np.concatenate(contours)[:, 0].astype(np.float32))[:, 0]
         hull_v = cam.unproject(hull.astype(float))[:, :2]
         if not self.canonical:
-            return Observation(self._resize(img), np.zeros(3), support_function(hull_v))
-        u, v, theta = self._moments(w)
-        theta = float((theta + turn + np.pi) % (2 * np.pi) - np.pi)
-        m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
-        m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
+            return [Observation(self._resize(img), np.zeros(3), support_function(hull_v))
+                    for _ in turns]
+        u, v, theta0 = self._moments(w)
+        x, y, _ = cam.unproject(np.array([u, v]))
         side = img.shape[1]
         if self.crop is not None:  # output only the central crop: shift it to the corner
             side = min(int(round(self.crop / cam.metres_per_pixel)), img.shape[1])
-            m[:, 2] -= np.array([cam.cx, cam.cy]) - (side - 1) / 2
-        warped = cv2.warpAffine(img, m, (side, side), flags=cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_CONSTANT, borderValue=self._table)
-        x, y, _ = cam.unproject(np.array([u, v]))
-        frame = np.array([x, y, theta])
-        hull_c = inverse_transform(hull_v, frame)
-        return Observation(self._resize(warped), frame, support_function(hull_c))
+        out = []
+        for turn in turns:
+            theta = float((theta0 + turn + np.pi) % (2 * np.pi) - np.pi)
+            m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
+            m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
+            if self.crop is not None:
+                m[:, 2] -= np.array([cam.cx, cam.cy]) - (side - 1) / 2
+            warped = cv2.warpAffine(img, m, (side, side), flags=cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=self._table)
+            frame = np.array([x, y, theta])
+            out.append(Observation(self._resize(warped), frame,
+                                   support_function(inverse_transform(hull_v, frame))))
+        return out
 
     def _resize(self, img: np.ndarray) -> np.ndarray:
         if img.shape[:2] == (self.size, self.size):

@@ -14,8 +14,9 @@ import numpy as np
 import pybullet as pb
 
 from fourpin import polygon as P
+from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.sim.objects import ObjectFactory, SimObject, set_frame_pose
-from fourpin.sim.pybullet_world import FLIP_X, World, rot_z, translation
+from fourpin.sim.pybullet_world import World
 from fourpin.vision.camera import CameraModel
 
 _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])  # OpenGL camera: y up, looking along -z

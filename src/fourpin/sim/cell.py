@@ -8,7 +8,7 @@ contract; {W} has z up with the UR5e base at its origin on the table top):
 - ``follow_trajectory(names, times, positions)``, ``set_arm_targets(q6)``,
 - ``command_gripper(p1, p2, q, r, max_effort)``,
 - ``move_to_view(x, y)``, ``view_frame()``, ``execute_grasp(params, pose, frame)``,
-- ``disturb(force_range, rng, duration)``, ``object_pose_in_gripper()``.
+- ``disturb(force_range, rng, duration)``, ``certify(rng)``, ``object_pose_in_gripper()``.
 
 Grasps are executed by the motors only: the arm follows IK trajectories, the palms close
 with their force limit, the object moves only through contacts (no teleporting).
@@ -20,15 +20,17 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-import pybullet as pb
 
+from fourpin import kinematics, shapes
 from fourpin import polygon as P
-from fourpin import shapes
+from fourpin.frames import FLIP_X, rot_z, translation
+from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import GripperParams, default_spec
+from fourpin.planar import deviation
 from fourpin.sim import gripper as G
 from fourpin.sim import ur5e
 from fourpin.sim.camera import InHandCamera
-from fourpin.sim.disturbance import deviation
+from fourpin.sim.disturbance import DisturbanceRig
 from fourpin.sim.objects import (
     ObjectFactory,
     SimObject,
@@ -36,10 +38,11 @@ from fourpin.sim.objects import (
     planar_pose,
     pose_in_frame,
 )
-from fourpin.sim.pybullet_world import FLIP_X, World, rot_z, translation
+from fourpin.sim.push import Certification, apply_push, random_push
+from fourpin.sim.pybullet_world import World
 from fourpin.vision.camera import CameraModel
 
-JOINT_NAMES = ur5e.JOINT_NAMES + G.JOINT_NAMES
+JOINT_NAMES = kinematics.JOINT_NAMES + GRIPPER_JOINTS
 """Joint-state order: the six UR5e joints, then the gripper's six."""
 
 
@@ -95,6 +98,7 @@ class GraspCell:
         self.camera = InHandCamera(self.world, camera)
         self.objects = ObjectFactory(self.world)
         self.object: SimObject | None = None
+        self._certifier: DisturbanceRig | None = None
         self.t_flange_g = translation(0, 0, float(self.cfg["gripper"]["housing_height"]))
         self.reset()
 
@@ -161,7 +165,7 @@ class GraspCell:
     # ------------------------------------------------------------------ commands
     def set_arm_targets(self, q: np.ndarray) -> None:
         """Hold the arm at joint positions ``q`` (6,) rad (cancels a running trajectory)."""
-        self.arm.follow(ur5e.Trajectory(np.array([0.0]), np.asarray(q, float)[None]),
+        self.arm.follow(kinematics.Trajectory(np.array([0.0]), np.asarray(q, float)[None]),
                         self.world.time)
 
     def follow_trajectory(self, names: list[str] | tuple[str, ...], times: np.ndarray,
@@ -170,14 +174,14 @@ class GraspCell:
         (K,) s from now, ``positions`` (K, len(names)) rad. Raises ValueError for unknown
         or missing joints, bad shapes, or points exceeding the UR speed limit."""
         names = list(names)
-        if sorted(names) != sorted(ur5e.JOINT_NAMES):
-            raise ValueError(f"trajectory must name the six UR5e joints {ur5e.JOINT_NAMES}, "
+        if sorted(names) != sorted(kinematics.JOINT_NAMES):
+            raise ValueError(f"trajectory must name the six UR5e joints {kinematics.JOINT_NAMES}, "
                              f"got {names}")
         pos = np.asarray(positions, float)
         if pos.ndim != 2 or pos.shape[1] != len(names):
             raise ValueError(f"positions must be (K, {len(names)}), got {pos.shape}")
-        order = [names.index(n) for n in ur5e.JOINT_NAMES]
-        traj = ur5e.Trajectory(np.asarray(times, float), pos[:, order])
+        order = [names.index(n) for n in kinematics.JOINT_NAMES]
+        traj = kinematics.Trajectory(np.asarray(times, float), pos[:, order])
         if not traj.velocity_ok(self.arm.joint_positions()):
             raise ValueError("trajectory exceeds the UR5e joint speed limit (3.1416 rad/s)")
         self.arm.follow(traj, self.world.time)
@@ -213,11 +217,11 @@ class GraspCell:
                 qs.append(seed)
             dist = np.linalg.norm(t_wg[:3, 3] - p0)
             duration = max(dist / (speed or 0.1), 0.05)
-            traj = ur5e.Trajectory(np.linspace(0, duration, n)[1:], np.array(qs))
+            traj = kinematics.Trajectory(np.linspace(0, duration, n)[1:], np.array(qs))
         else:
             goal = self.gripper_ik(t_wg, q0)
             speed = speed or float(self.cfg["arm"]["max_joint_speed"])
-            traj = ur5e.Trajectory.linear(q0, goal, speed)
+            traj = kinematics.Trajectory.linear(q0, goal, speed)
         self.arm.follow(traj, self.world.time)
         self.step(self.world.steps_for(traj.duration + settle))
         return float(np.linalg.norm(self.gripper_pose()[:3, 3] - t_wg[:3, 3]))
@@ -371,20 +375,27 @@ class GraspCell:
         d = self.cfg["disturbance"]
         duration = float(d["duration"]) if duration is None else duration
         ref = self.object_pose_in_gripper()
-        mag, ang = rng.uniform(*force_range), rng.uniform(-np.pi, np.pi)
-        force = [mag * np.cos(ang), mag * np.sin(ang), 0.0]
-        c = self.world.client
-        for _ in range(self.world.steps_for(duration)):
-            pos, _ = pb.getBasePositionAndOrientation(self.object.body, physicsClientId=c)
-            pb.applyExternalForce(self.object.body, -1, force, pos, pb.WORLD_FRAME,
-                                  physicsClientId=c)
-            self.step()
+        apply_push(self.world, self.object.body, random_push(rng, force_range),
+                   self.world.steps_for(duration), self.step)
         self.step(self.world.steps_for(float(d["settle_time"])))
         dp, dg = deviation(self.object_pose_in_gripper(), ref)
         return bool(dp < float(d["threshold_position"]) and dg < float(d["threshold_angle"]))
 
+    def certify(self, rng: np.random.Generator) -> Certification:
+        """Certify the grasp of the held object where the physics left it: the measured
+        gripper parameters and object pose in {G}, closed again and pushed at and off the
+        CoM without friction (:meth:`DisturbanceRig.certify`). The cell is not changed."""
+        if self.object is None:
+            raise ValueError("no object spawned")
+        if self._certifier is None:
+            self._certifier = DisturbanceRig("near_zero", self.cfg)
+        pose = tuple(float(v) for v in self.object_pose_in_gripper())
+        return self._certifier.certify(self.object.polygon, self.gripper.params(), pose, rng)
+
     def close(self) -> None:
-        """Release the physics client and temporary files."""
+        """Release the physics client, temporary files and the certification rig."""
+        if self._certifier is not None:
+            self._certifier.close()
         self.objects.close()
         self.world.close()
 

@@ -21,7 +21,10 @@ so gravity along the column axis is balanced by the table. Friction modes:
   the weight but resists no planar motion, so only the pins' geometry can hold the object
   against the planar force: a hold shows form closure, not friction.
 
-:meth:`DisturbanceRig.close_on` is the cell's close alone (palms fully open around the
+Every trial then certifies the grasp where the push left it
+(:meth:`DisturbanceRig.certify` on a frictionless rig, :mod:`fourpin.sim.push`): closed
+again without friction, the weight carried, 5 N at and off the centre of mass, closure of
+the contacts. :meth:`DisturbanceRig.close_on` is the cell's close alone (palms fully open around the
 object, force-limited close, no push): the physical execution of the learning env.
 
 SI units (m, rad, N, s).
@@ -36,7 +39,10 @@ import numpy as np
 import pybullet as pb
 
 from fourpin import polygon as P
+from fourpin.closure import pins_form_closure
+from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.gripper import GripperParams, default_spec, pins_from_params
+from fourpin.planar import deviation
 from fourpin.sim.gripper import BELT_ERP
 from fourpin.sim.objects import (
     ObjectFactory,
@@ -46,7 +52,8 @@ from fourpin.sim.objects import (
     pose_in_frame,
     set_frame_pose,
 )
-from fourpin.sim.pybullet_world import FLIP_X, World, pose_to_pb, rot_z, translation
+from fourpin.sim.push import Certification, apply_push, certify_pushes, random_push
+from fourpin.sim.pybullet_world import World, pose_to_pb
 
 FRICTION_MODES = ("normal", "near_zero")
 _PALM_MASS = 0.08  # kg, palm + its two pins
@@ -64,11 +71,18 @@ class TrialResult:
     max_displacement: float         # m, largest during the push
     max_rotation: float             # rad
     settled_pose: tuple[float, float, float]  # (x, y, gamma) in {G} before the push
+    certification: Certification    # form, not friction, judged after the push
+
+    @property
+    def certified(self) -> bool:
+        """The grasp held and passed the certification (:mod:`fourpin.sim.push`)."""
+        return self.held and self.certification.certified
 
     def to_json(self) -> dict[str, Any]:
-        """Plain-JSON dict of the result."""
+        """Plain-JSON dict of the result (with ``certified``)."""
         d = asdict(self)
         d["contacts"] = [bool(c) for c in self.contacts]
+        d["certified"] = self.certified
         return d
 
 
@@ -108,6 +122,7 @@ class DisturbanceRig:
         self.body: int | None = None
         self._pins_key: bytes | None = None
         self._obj: SimObject | None = None
+        self._certifier: DisturbanceRig | None = None
 
     # ------------------------------------------------------------------ building
     def _gripper_for(self, params: GripperParams) -> int:
@@ -165,6 +180,16 @@ class DisturbanceRig:
         st = pb.getJointStates(self.body, [0, 1], physicsClientId=self.world.client)
         return float(st[0][0] + st[1][0])
 
+    def contact_points(self, obj: SimObject) -> np.ndarray:
+        """(K, 2) m in {G}: where the pins touch the object (closer than
+        ``contact_distance``), as the physics reports them, projected on the plane."""
+        d = float(self.cfg["gripper"]["contact_distance"])
+        inv = np.linalg.inv(self.t_wg)
+        pts = [(inv @ np.array([*cp[6], 1.0]))[:2] for k in (0, 1)
+               for cp in pb.getClosestPoints(self.body, obj.body, d, linkIndexA=k,
+                                             physicsClientId=self.world.client)]
+        return np.array(pts).reshape(-1, 2)
+
     def pin_contacts(self, obj: SimObject) -> np.ndarray:
         """(4,) bool: which pins f1..f4 touch the object (within ``contact_distance``)."""
         d = float(self.cfg["gripper"]["contact_distance"])
@@ -186,7 +211,7 @@ class DisturbanceRig:
               duration: float | None = None) -> SimObject:
         """Open the palms to ``q_open`` (default 4 mm beyond q), put the object at ``pose``
         in {G} (plus placement noise of std (m, rad) when ``rng`` is given), close with the
-        force limit for ``duration`` s (default ``disturbance.settle_time``)."""
+        force limit for ``duration`` s (default ``disturbance.settle_time``; 0: no step)."""
         params.validate(self.spec)
         self._params = params
         body = self._gripper_for(params)
@@ -216,7 +241,8 @@ class DisturbanceRig:
                                      velocityGain=1.0, physicsClientId=c)
         if duration is None:
             duration = float(self.cfg["disturbance"]["settle_time"])
-        self.world.step(self.world.steps_for(duration))
+        if duration > 0:
+            self.world.step(self.world.steps_for(duration))
         return obj
 
     def close_on(self, poly: np.ndarray, p1: float, p2: float, r: float,
@@ -235,38 +261,81 @@ class DisturbanceRig:
     def trial(self, poly: np.ndarray, params: GripperParams, pose: tuple[float, float, float],
               force_range: tuple[float, float], rng: np.random.Generator,
               duration: float | None = None) -> TrialResult:
-        """One trial: place and close, push for ``duration`` s (config: 5 s), release, judge."""
+        """One trial: place and close, push for ``duration`` s (config: 5 s), release, judge,
+        then certify where the push left the grasp (:meth:`certify`)."""
         d = self.cfg["disturbance"]
         duration = float(d["duration"]) if duration is None else duration
         obj = self.place(poly, params, pose, rng)
         contacts = tuple(bool(c) for c in self.pin_contacts(obj))
         ref = self.relative_pose(obj)
-        magnitude = rng.uniform(*force_range)
-        angle = rng.uniform(-np.pi, np.pi)
-        force = (magnitude * np.array([np.cos(angle), np.sin(angle), 0.0])).tolist()
-        max_dp, max_dg = 0.0, 0.0
-        c = self.world.client
-        check_every = self.world.steps_for(0.01)
-        for k in range(self.world.steps_for(duration)):
-            pos, _ = pb.getBasePositionAndOrientation(obj.body, physicsClientId=c)
-            pb.applyExternalForce(obj.body, -1, force, pos, pb.WORLD_FRAME, physicsClientId=c)
-            self.world.step()
-            if k % check_every == 0:
-                dp, dg = deviation(self.relative_pose(obj), ref)
-                max_dp, max_dg = max(max_dp, dp), max(max_dg, dg)
+        push = random_push(rng, force_range)
+        worst = [0.0, 0.0]
+
+        def watch() -> None:
+            dp, dg = deviation(self.relative_pose(obj), ref)
+            worst[:] = max(worst[0], dp), max(worst[1], dg)
+
+        apply_push(self.world, obj.body, push, self.world.steps_for(duration), self.world.step,
+                   every=self.world.steps_for(0.01), watch=watch)
         self.world.step(self.world.steps_for(float(d["settle_time"])))
         dp, dg = deviation(self.relative_pose(obj), ref)
         held = bool(dp < float(d["threshold_position"]) and dg < float(d["threshold_angle"]))
-        return TrialResult(held, (force[0], force[1]), contacts, dp, dg, max(max_dp, dp),
-                           max(max_dg, dg), tuple(float(v) for v in ref))
+        reached = GripperParams(params.p1, params.p2, self.q(), params.r)
+        cert = self.certifier().certify(poly, reached, self.relative_pose(obj), rng)
+        return TrialResult(held, (float(push.force[0]), float(push.force[1])), contacts, dp,
+                           dg, max(worst[0], dp), max(worst[1], dg),
+                           tuple(float(v) for v in ref), cert)
+
+    def pin_centres(self) -> np.ndarray:
+        """Pin axes f1..f4 in {G} (4, 2) m: the fixed slides at the measured palm positions."""
+        st = pb.getJointStates(self.body, [0, 1], physicsClientId=self.world.client)
+        pins = pins_from_params(self._params.as_array())
+        pins[:2, 1], pins[2:, 1] = st[0][0], -st[1][0]   # palm 1 moves along +y, palm 2 -y
+        return pins
+
+    def certifier(self) -> DisturbanceRig:
+        """The frictionless rig that certifies this rig's grasps: itself in ``near_zero``
+        mode, else one built on first use (closed with this one)."""
+        if self.friction == "near_zero":
+            return self
+        if self._certifier is None:
+            self._certifier = DisturbanceRig("near_zero", self.cfg)
+        return self._certifier
+
+    def certify(self, poly: np.ndarray, params: GripperParams,
+                pose: tuple[float, float, float], rng: np.random.Generator) -> Certification:
+        """Certify a reached grasp (:mod:`fourpin.sim.push`): ``params`` (p1, p2, q, r) m as
+        measured and the object's ``pose`` (x, y, gamma) in {G}, where the physics left
+        them. On this frictionless rig the object is put back at ``pose`` between the
+        palms at the reached q: the closure of the contacts there is judged; the palms then
+        squeeze it with their force limit and the two pushes, with the weight carried, are
+        judged against ``pose``. Directions and points from ``rng``. (Closing again from
+        wider palms would test a new close, not the reached grasp: a pin meeting a seam of
+        the convex pieces then slips into the object now and then, measured.)
+        """
+        if self.friction != "near_zero":
+            raise ValueError("certification needs a near_zero rig: use certifier()")
+        rg = self.spec.ranges
+        p = GripperParams(*(float(np.clip(v, *rg[n]))
+                            for n, v in zip(("p1", "p2", "q", "r"), params.as_array(),
+                                            strict=True)))
+        obj = self.place(poly, p, pose, q_open=p.q, duration=0.0)
+        ref = np.asarray(pose, float)
+        touching = self.pin_contacts(obj)                     # the contacts reached
+        centres = P.inverse_transform_points(self.pin_centres(), *ref)
+        closure = pins_form_closure(obj.polygon, centres,
+                                    P.inverse_transform_points(self.contact_points(obj), *ref))
+        self.world.step(self.world.steps_for(float(self.cfg["disturbance"]["settle_time"])))
+        now = self.relative_pose(obj)
+        pushes = certify_pushes(self.world, obj, lambda: self.relative_pose(obj),
+                                self.world.step, rng, ref)
+        ok = closure and len(pushes) == 2 and all(o.held for o in pushes)
+        return Certification(bool(ok), bool(closure), tuple(bool(t) for t in touching),
+                             deviation(now, ref), pushes)
 
     def close(self) -> None:
-        """Release the physics client and temporary files."""
+        """Release the physics client, temporary files and the certifier."""
+        if self._certifier is not None:
+            self._certifier.close()
         self.objects.close()
         self.world.close()
-
-
-def deviation(pose: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
-    """(planar distance m, |angle difference| rad) between two (x, y, gamma) poses."""
-    dg = (pose[2] - ref[2] + np.pi) % (2 * np.pi) - np.pi
-    return float(np.hypot(pose[0] - ref[0], pose[1] - ref[1])), float(abs(dg))

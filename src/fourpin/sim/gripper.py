@@ -17,32 +17,22 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 
-from fourpin.gripper import GripperParams, GripperSpec, default_spec, pins_from_params
+from fourpin.gripper import (
+    JOINT_NAMES,
+    GripperParams,
+    GripperSpec,
+    default_spec,
+    joint_targets,
+    params_from_joints,
+)
 from fourpin.sim.pybullet_world import World
 
-JOINT_NAMES = ("palm1_q_joint", "palm2_q_joint",
-               "pin1_joint", "pin2_joint", "pin3_joint", "pin4_joint")
-"""The gripper's joints as listed in joint states (after the six UR5e joints)."""
 PIN_LINKS = ("pin1_link", "pin2_link", "pin3_link", "pin4_link")
 
 
 LOCK_MAX_FORCE = 1000.0  # N, what a locked (non-back-drivable) slide can resist
 BELT_ERP = 0.5  # position correction of the belt (a velocity-only gear lets the palms drift)
 _LOCK_TOL = 1e-4  # m, a slide this close to its target gets its limits closed
-
-
-def joint_targets(params: GripperParams) -> np.ndarray:
-    """Joint positions (6,) in ``JOINT_NAMES`` order realising (p1, p2, q, r), metres."""
-    q = params.q
-    return np.concatenate([[q / 2, q / 2], pins_from_params(params.as_array())[:, 0]])
-
-
-def params_from_joints(j: np.ndarray) -> GripperParams:
-    """(p1, p2, q, r) from the 6 joint positions, metres."""
-    j = np.asarray(j, float)
-    x1, x2, x3, x4 = j[2:]
-    return GripperParams(p1=x2 - x1, p2=x4 - x3, q=j[0] + j[1],
-                         r=(x1 + x2) / 2 - (x3 + x4) / 2)
 
 
 class FourPinGripper:

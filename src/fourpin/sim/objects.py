@@ -29,7 +29,8 @@ import pybullet as pb
 
 from fourpin import mesh
 from fourpin import polygon as P
-from fourpin.sim.pybullet_world import FLIP_X, World, pose_to_pb, rot_z, translation
+from fourpin.frames import FLIP_X, rot_z, translation
+from fourpin.sim.pybullet_world import World, pose_to_pb
 
 VISUAL_SLAB = 0.001  # m, thickness of the drawn top face
 

@@ -130,22 +130,3 @@ def pose_from_pb(pos: Any, quat: Any) -> np.ndarray:
 def quat_from_matrix(r: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) -> unit quaternion (x, y, z, w)."""
     return Rotation.from_matrix(np.asarray(r, float)).as_quat()
-
-
-def rot_z(angle: float) -> np.ndarray:
-    """Homogeneous rotation (4, 4) about z by ``angle`` rad."""
-    c, s = np.cos(angle), np.sin(angle)
-    t = np.eye(4)
-    t[:2, :2] = [[c, -s], [s, c]]
-    return t
-
-
-def translation(x: float, y: float, z: float) -> np.ndarray:
-    """Homogeneous translation (4, 4), metres."""
-    t = np.eye(4)
-    t[:3, 3] = (x, y, z)
-    return t
-
-
-FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])
-"""Rotation by pi about x: maps the world's z-up to a z-down frame (the approach axis)."""

@@ -61,20 +61,27 @@ def polygon_from_image(rgb: np.ndarray, camera: CameraModel, *, epsilon_px: floa
     if s < 1:
         raise ValueError(f"upsample must be a positive integer, got {upsample}")
     t = objectness(img, object_rgb, table_rgb)
-    if s > 1:
-        t = cv2.resize(t, (camera.width * s, camera.height * s), interpolation=cv2.INTER_LINEAR)
-    mask = (t >= 0.5).astype(np.uint8)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not contours:
+    rows, cols = np.flatnonzero((t >= 0.5).any(axis=1)), np.flatnonzero((t >= 0.5).any(axis=0))
+    if not rows.size:
         raise ValueError("no object found in the image (no pixel has the object colour)")
+    # Upsample only the box of the pixels at 0.5 or more, with a margin: a bilinear value
+    # >= 0.5 needs such a pixel within one pixel, so the cut is the whole map's, cheaper.
+    r0, c0 = max(rows[0] - 2, 0), max(cols[0] - 2, 0)
+    r1, c1 = min(rows[-1] + 3, camera.height), min(cols[-1] + 3, camera.width)
+    t = t[r0:r1, c0:c1]
+    if s > 1:
+        t = cv2.resize(t, ((c1 - c0) * s, (r1 - r0) * s), interpolation=cv2.INTER_LINEAR)
+    mask = (t >= 0.5).astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
+                                   offset=(int(c0) * s, int(r0) * s))
     c = max(contours, key=cv2.contourArea)
     found = cv2.contourArea(c) / s ** 2
     if found < min_area_px:
         raise ValueError(f"no object found in the image: largest region {found:.0f} px "
                          f"< {min_area_px:.0f} px")
     xy = c.reshape(-1, 2)
-    if (xy.min(axis=0) <= 0).any() or (xy[:, 0] >= mask.shape[1] - 1).any() \
-            or (xy[:, 1] >= mask.shape[0] - 1).any():
+    if (xy.min(axis=0) <= 0).any() or (xy[:, 0] >= camera.width * s - 1).any() \
+            or (xy[:, 1] >= camera.height * s - 1).any():
         raise ValueError("the object touches the image border: its contour is cut off")
     eps = float(epsilon_px) * s
     while True:

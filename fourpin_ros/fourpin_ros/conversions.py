@@ -5,12 +5,13 @@ Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays, one memcpy 
 message and none out of one (no per-element Python loop); polygons:
 ``geometry_msgs/Polygon`` <-> ``(N, 2)`` float64 arrays in metres; grasps:
 ``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``.
-Used by all three fourpin nodes, so it lives in one place (this package).
+Used by all the fourpin nodes, so it lives in one place (this package).
 """
 
 from __future__ import annotations
 
 import array
+import hashlib
 import math
 
 import numpy as np
@@ -126,3 +127,8 @@ def msg_to_grasp(msg: Grasp) -> PlannedGrasp:
 def all_finite(*values: float) -> bool:
     """Return True when every value is a finite number (no NaN or inf)."""
     return all(math.isfinite(v) for v in values)
+
+
+def polygon_key(poly: np.ndarray) -> str:
+    """Hash a polygon's vertices (rounded to 0.1 um) into a key (caches, object names)."""
+    return hashlib.sha1(np.round(poly, 7).astype(np.float64).tobytes()).hexdigest()

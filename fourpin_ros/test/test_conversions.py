@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from fourpin_gqs.conversions import (
+from fourpin_ros.conversions import (
     camera_info_msg,
     grasp_to_msg,
     image_to_msg,

@@ -18,12 +18,32 @@ from pathlib import Path
 
 import rclpy
 from ament_index_python.packages import get_package_prefix
+from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
 
 class NodeDied(RuntimeError):
     """A node process exited while it was expected to run."""
+
+
+def spin_until_done(executor, future, timeout: float, check=None) -> bool:
+    """
+    Spin ``executor`` until ``future`` is done or ``timeout`` s passed; return whether done.
+
+    One ``spin_once`` at a time: rclpy 7.1's ``spin_until_future_complete`` gets slower
+    with every call made from one client. ``check()`` runs between spins (e.g. to raise
+    when a node process died).
+    """
+    end = time.monotonic() + timeout
+    while not future.done():
+        left = end - time.monotonic()
+        if left <= 0:
+            return False
+        if check is not None:
+            check()
+        executor.spin_once(timeout_sec=min(left, 0.05))
+    return True
 
 
 def executable(pkg: str, exe: str) -> Path:
@@ -60,20 +80,40 @@ class Processes:
         self.env = env
         self.children: list[Child] = []
 
-    def start(self, pkg: str, exe: str, ros_args: list[str] | None = None) -> Child:
-        """Start ``exe`` of ``pkg`` with optional ``--ros-args`` (e.g. ``['-p', 'a:=1']``)."""
+    def start(self, pkg: str, exe: str, ros_args: list[str] | None = None,
+              name: str | None = None) -> Child:
+        """
+        Start ``exe`` of ``pkg`` with optional ``--ros-args`` (e.g. ``['-p', 'a:=1']``).
+
+        ``name`` (default ``exe``) names it here and its log file.
+        """
         self.log_dir.mkdir(parents=True, exist_ok=True)
         cmd = [str(executable(pkg, exe))]
         if ros_args:
             cmd += ['--ros-args', *ros_args]
-        log = self.log_dir / f'{exe}.log'
+        name = name or exe
+        log = self.log_dir / f'{name}.log'
         with log.open('w') as out:
             proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, env=self.env,
                                     start_new_session=True)
-        child = Child(exe, proc, log)
+        child = Child(name, proc, log)
         self.children.append(child)
         return child
+
+    def kill(self, name: str) -> None:
+        """
+        Kill node ``name`` at once (SIGKILL, as a crash) and forget it.
+
+        :meth:`check` then does not report it, and it can be started again.
+        """
+        for c in [c for c in self.children if c.name == name]:
+            try:
+                os.killpg(c.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            c.proc.wait(5.0)
+            self.children.remove(c)
 
     def check(self) -> None:
         """Raise NodeDied naming the first node process that has exited, with its output."""
@@ -154,11 +194,47 @@ class ClientGraph:
             self.procs.check()
             raise TimeoutError(f'{name} not available')
         future = cli.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        done = spin_until_done(self.executor, future, timeout, self.procs.check)
         self.procs.check()
-        if not future.done():
+        if not done:
+            cli.remove_pending_request(future)
             raise TimeoutError(f'{name} did not answer within {timeout} s')
         return future.result()
+
+    def send_goal(self, action_type, name: str, goal, timeout: float | None = None,
+                  feedback=None, cancel_after: float | None = None):
+        """
+        Send ``goal`` to action ``name`` and return ``(status, result)``.
+
+        ``status`` is the ``action_msgs`` GoalStatus code, ``result`` the result message;
+        ``(None, None)`` when the goal was rejected.
+
+        ``feedback(msg)`` gets every feedback message; with ``cancel_after`` s the goal is
+        canceled that long after it was accepted. TimeoutError after ``timeout`` s.
+        """
+        timeout = self.timeout if timeout is None else timeout
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = ActionClient(self.node, action_type, name)
+        if not client.wait_for_server(timeout_sec=timeout):
+            self.procs.check()
+            raise TimeoutError(f'action {name} not available')
+        sent = client.send_goal_async(
+            goal, feedback_callback=None if feedback is None else
+            (lambda msg: feedback(msg.feedback)))
+        if not spin_until_done(self.executor, sent, timeout, self.procs.check):
+            raise TimeoutError(f'action {name} did not answer the goal within {timeout} s')
+        handle = sent.result()
+        if not handle.accepted:
+            return None, None
+        if cancel_after is not None:
+            self.spin_until(lambda: False, cancel_after)
+            handle.cancel_goal_async()
+        done = handle.get_result_async()
+        if not spin_until_done(self.executor, done, timeout, self.procs.check):
+            raise TimeoutError(f'action {name} gave no result within {timeout} s')
+        res = done.result()
+        return res.status, res.result
 
     def spin_until(self, done, timeout: float) -> bool:
         """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""

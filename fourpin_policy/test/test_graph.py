@@ -1,0 +1,198 @@
+"""
+End-to-end tests of the cell as a ROS graph: the grasp action, cancel, faults, namespaces.
+
+Real node processes (sim_node as fast as the CPU allows, every node on sim time) on a
+private ROS domain (``ROS_DOMAIN_ID`` + 5), discovery on loopback; every wait is bounded
+and the processes are always stopped. Faults are real: a node process is killed.
+"""
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from action_msgs.msg import GoalStatus
+from fourpin_ros.processes import ClientGraph, spin_until_done
+from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
+
+from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
+from fourpin.gripper import default_spec, params_from_joints
+from fourpin_msgs.action import ExecuteGrasp
+from fourpin_msgs.srv import PlanGrasp, SpawnObject
+
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 5) % 232
+SIM_TIME = ['-p', 'use_sim_time:=true']
+SIM = [*SIM_TIME, '-p', 'real_time_factor:=0.0', '-p', 'camera_rate:=10.0']
+GOAL = ExecuteGrasp.Goal(method='planner', disturb=True, disturbance_n=5.0)
+
+
+def start_cell(procs, ns: str = '') -> None:
+    """Start sim_node, gqs_node and grasp_node, in namespace ``ns`` when given."""
+    remap = ['-r', f'__ns:={ns}', '-r', f'/clock:={ns}/clock'] if ns else []
+    tag = ns.strip('/') + '_' if ns else ''
+    procs.start('fourpin_sim', 'sim_node', [*SIM, *remap], name=f'{tag}sim_node')
+    procs.start('fourpin_gqs', 'gqs_node', [*SIM_TIME, *remap], name=f'{tag}gqs_node')
+    procs.start('fourpin_policy', 'grasp_node',
+                [*SIM_TIME, '-p', 'method:=planner', *remap], name=f'{tag}grasp_node')
+
+
+def spawn(graph, shape: str, ns: str = '', seed: int = 0, timeout: float = 60.0):
+    """
+    Spawn ``shape`` at a seeded random pose in the cell of namespace ``ns``.
+
+    A request sent while a restarted sim_node is still being discovered is lost (services
+    are volatile): it is asked again every 5 s, for up to ``timeout`` s.
+    """
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            res = graph.call(SpawnObject, f'{ns}/sim/spawn_object',
+                             SpawnObject.Request(shape=shape, seed=seed, random_pose=True),
+                             timeout=5.0)
+            break
+        except TimeoutError:
+            if time.monotonic() > end:
+                raise
+    assert res.success, res.message
+    return res
+
+
+@pytest.fixture(scope='module')
+def graph(tmp_path_factory):
+    """One cell in the root namespace for the module's tests."""
+    with ClientGraph.private(tmp_path_factory.mktemp('graph'), DOMAIN, 'test_graph') as g:
+        g.timeout = 180.0
+        g.joints = []
+        g.node.create_subscription(JointState, 'joint_states', g.joints.append, 10)
+        start_cell(g.procs)
+        assert g.spin_until(lambda: g.joints, 60.0), 'sim_node published no joint states'
+        yield g
+
+
+def test_the_grasp_action_reports_its_stages_and_a_certified_result(graph):
+    """The action's feedback names each stage in order; the result is the GraspResult."""
+    spawn(graph, 'cube')
+    stages = []
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=lambda fb: stages.append(fb.stage))
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+    assert res.result.held and res.result.held_under_disturbance and res.result.certified
+    assert res.result.header.stamp.sec < 3600       # sim time: the node's clock is /clock
+    order = [s for i, s in enumerate(stages) if s not in stages[:i]]
+    assert order == ['locate', 'view', 'plan', 'approach', 'close', 'lift', 'hold', 'push',
+                     'certify', 'release'], stages
+
+
+def test_cancel_stops_the_arm_and_opens_the_gripper(graph):
+    """A goal canceled mid-trial ends canceled, the palms open, the arm at rest."""
+    spawn(graph, 'H', seed=1)
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  cancel_after=2.0)
+    assert status == GoalStatus.STATUS_CANCELED and not res.success
+    assert 'canceled' in res.message
+
+    def at_rest() -> bool:
+        msg = graph.joints[-1]
+        pos = dict(zip(msg.name, msg.position, strict=True))
+        q = params_from_joints(np.array([pos[n] for n in GRIPPER_JOINTS])).q
+        return (q > default_spec().ranges['q'][1] - 1e-3
+                and float(np.abs(np.asarray(msg.velocity[:6])).max()) < 1e-3)
+    assert graph.spin_until(lambda: graph.joints and at_rest(), 30.0)
+
+
+def test_a_goal_during_a_trial_is_rejected(graph):
+    """One trial at a time: a second goal while one runs is rejected, the first goes on."""
+    spawn(graph, 'cross', seed=2)
+    client = ActionClient(graph.node, ExecuteGrasp, 'fourpin/execute_grasp')
+    assert client.wait_for_server(timeout_sec=30.0)
+    first = client.send_goal_async(GOAL)
+    assert spin_until_done(graph.executor, first, 30.0) and first.result().accepted
+    second = client.send_goal_async(GOAL)
+    assert spin_until_done(graph.executor, second, 30.0) and not second.result().accepted
+    done = first.result().get_result_async()
+    assert spin_until_done(graph.executor, done, 180.0)
+    assert done.result().result.success, done.result().result.message
+
+
+def test_silent_joint_states_fail_the_grasp_at_once_and_a_restart_recovers(graph):
+    """
+    Kill sim_node mid-trial: the goal fails naming /joint_states.
+
+    That is long before the 60 s motion timeout; a restarted sim_node serves the next grasp.
+    """
+    spawn(graph, 'cube', seed=3)
+    client = ActionClient(graph.node, ExecuteGrasp, 'fourpin/execute_grasp')
+    sent = client.send_goal_async(GOAL)
+    assert spin_until_done(graph.executor, sent, 30.0) and sent.result().accepted
+    graph.spin_until(lambda: False, 3.0)
+    graph.procs.kill('sim_node')
+    done = sent.result().get_result_async()
+    assert spin_until_done(graph.executor, done, 20.0), 'the grasp hung on a dead simulator'
+    res = done.result().result
+    assert not res.success and '/joint_states' in res.message, res.message
+    graph.procs.start('fourpin_sim', 'sim_node', SIM)
+    spawn(graph, 'cube', seed=4)           # the restarted sim_node answers
+    graph.joints.clear()
+    assert graph.spin_until(lambda: graph.joints, 30.0)
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+
+
+def test_a_vanished_planning_service_is_a_clear_error(graph):
+    """Without gqs_node the planner's trial fails naming /plan_grasp; a restart mends it."""
+    graph.procs.kill('gqs_node')
+    spawn(graph, 'X', seed=5)
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
+    assert status == GoalStatus.STATUS_SUCCEEDED and not res.success
+    assert '/plan_grasp' in res.message, res.message
+    assert 'not available' in res.message or 'vanished' in res.message, res.message
+    graph.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
+    end = time.monotonic() + 60.0          # until the restarted gqs_node answers
+    while True:
+        try:
+            graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(shape='cube'), timeout=5.0)
+            break
+        except TimeoutError:
+            assert time.monotonic() < end, 'the restarted gqs_node never answered'
+    spawn(graph, 'X', seed=6)
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+
+
+def test_two_cells_in_their_namespaces_grasp_at_once(tmp_path):
+    """/cell1 and /cell2 on one domain: both grasp their own object at the same time."""
+    with ClientGraph.private(tmp_path, (DOMAIN + 1) % 232, 'test_cells') as g:
+        g.timeout = 240.0
+        for ns in ('/cell1', '/cell2'):
+            start_cell(g.procs, ns)
+        names = {'/cell1': spawn(g, 'cube', '/cell1').object_name,
+                 '/cell2': spawn(g, 'H', '/cell2', seed=1).object_name}
+        clients = {ns: ActionClient(g.node, ExecuteGrasp, f'{ns}/fourpin/execute_grasp')
+                   for ns in names}
+        sent = {}
+        for ns, c in clients.items():
+            assert c.wait_for_server(timeout_sec=60.0)
+            sent[ns] = c.send_goal_async(GOAL)
+        for s in sent.values():
+            assert spin_until_done(g.executor, s, 60.0, g.procs.check) and s.result().accepted
+        results = {ns: s.result().get_result_async() for ns, s in sent.items()}
+        for ns, r in results.items():
+            assert spin_until_done(g.executor, r, 240.0, g.procs.check), ns
+            res = r.result().result
+            assert res.success and res.result.held, (ns, res.message)
+            assert res.result.object_name == names[ns]          # its own cell's object
+        topics = dict(g.node.get_topic_names_and_types())
+        assert '/cell1/joint_states' in topics and '/cell2/joint_states' in topics
+        assert '/joint_states' not in topics and '/clock' not in topics
+
+
+def test_the_controller_needs_no_physics_engine():
+    """grasp_node imports no pybullet: kinematics and frames are engine-free."""
+    out = subprocess.run([sys.executable, '-c', 'import sys, fourpin_policy.grasp_node; '
+                          "print('pybullet' in sys.modules)"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == 'False'
