@@ -5,7 +5,7 @@
   (target >= 20x), and per CPU second (robust to other load on the machine);
 - ``camera_fps``: in-hand camera frames per second at 256 and 64 px (ER_TINY_RENDERER,
   the full cell in view);
-- ``grasp``: wall seconds of one ``GraspCell.execute_grasp`` (approach, close, lift).
+- ``grasp``: wall seconds of one ``GraspSequence.execute`` on the cell (approach, close, lift).
 
 Usage: ``python bench/bench_sim.py [--shapes H cube ...]``.
 """
@@ -22,8 +22,10 @@ from tqdm import tqdm
 
 from fourpin import shapes
 from fourpin.planner import plan
+from fourpin.sequence import GraspSequence
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.disturbance import DisturbanceRig
+from fourpin.sim.objects import frame_pose
 
 
 def _clock() -> tuple[float, float]:
@@ -53,7 +55,7 @@ def bench_camera(cell: GraspCell, frames: int = 30) -> dict:
     """Frames per second of the in-hand camera at full and training resolution."""
     cell.reset()
     cell.spawn_object("gear", (0.5, 0.0, 0.3))
-    cell.move_to_view(0.5, 0.0)
+    GraspSequence(cell, lambda _rgb, _a: None).view(0.5, 0.0)
     out = {}
     for size in (256, 64):
         n = frames if size == 256 else 5 * frames
@@ -70,7 +72,8 @@ def bench_grasp(cell: GraspCell) -> dict:
     cell.spawn_object("cube", (0.47, -0.03, 0.6))
     g = plan(shapes.get("cube"))
     t0, s0 = time.perf_counter(), cell.time
-    out = cell.execute_grasp(g.params, g.pose)
+    out = GraspSequence(cell, lambda _rgb, _a: None).execute(
+        g.params, g.pose, frame_pose(cell.world, cell.object))
     wall = time.perf_counter() - t0
     return {"success": out.success, "wall_s": wall, "sim_s": cell.time - s0,
             "sim_s_per_wall_s": (cell.time - s0) / wall}

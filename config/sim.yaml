@@ -78,6 +78,7 @@ grasp:
   pin_tip_clearance: 0.006  # m, pin tips above the table top while grasping
   lift_height: 0.10         # m
   approach_height: 0.15     # m, {G} above its grasp pose before the straight descent
+  search_height: 0.45       # m, {G} above the table in the locating view (sees the spawn area)
   close_time: 1.5           # s, max time the palms get to close
   hold_threshold: 0.005     # m, object must follow the gripper within this during the lift
 

@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SpawnObject.srv"
   "srv/Disturb.srv"
   "srv/ExecuteGrasp.srv"
+  "srv/GraspState.srv"
   "action/ExecuteGrasp.action"
   DEPENDENCIES action_msgs geometry_msgs sensor_msgs std_msgs
 )

@@ -30,3 +30,12 @@ def test_wrap_and_deviation() -> None:
     np.testing.assert_allclose(planar.wrap_angle(np.array([0.1, 2 * np.pi + 0.1])), [0.1, 0.1])
     d, g = planar.deviation((0.003, 0.004, np.pi - 0.01), (0.0, 0.0, -np.pi + 0.01))
     assert d == pytest.approx(0.005) and g == pytest.approx(0.02)
+
+
+def test_uniform_pose_stays_in_its_box_and_follows_its_seed() -> None:
+    area = {"x": [0.4, 0.5], "y": [-0.1, 0.0], "gamma": [-np.pi, np.pi]}
+    poses = np.array([planar.uniform_pose(np.random.default_rng([3, i]), area)
+                      for i in range(200)])
+    for j, k in enumerate(("x", "y", "gamma")):
+        assert area[k][0] <= poses[:, j].min() < poses[:, j].max() <= area[k][1]
+    assert planar.uniform_pose(np.random.default_rng([3, 7]), area) == tuple(poses[7])

@@ -95,15 +95,16 @@ def test_unknown_family_refused():
         R.generate(0, "spiral")
 
 
-# sha256 of the float64 vertex bytes of generate(0..3) (mixed) and generate(0..3, family),
-# recorded before the held-out families were added: training and test sets, and every
-# dataset built from them, depend on these draws staying bit-identical.
+# sha256 of the vertex bytes of generate(0..3) (mixed) and generate(0..3, family), rounded
+# to 1 nm, recorded before the held-out families were added: training and test sets, and
+# every dataset built from them, depend on these draws staying the same. Rounded, because
+# numpy's cos and exp differ in the last bits between CPUs (AVX-512 or not).
 _OLD_FINGERPRINTS = {
-    None: "3d1d2af62b97e435dacc36a40499720faed4c12cb3164eb69f83e13e253cb38b",
-    "blob": "ea02c7d4a9d993c6e8f342767e2dee05aec7c84b5b5419de572f5ac0e81c99d1",
-    "rects": "9c1dac37904760aa46fe780b0d1abb33ad5fbb0c97d4cc5558130010c20417f4",
-    "convex": "af432864e583be685499b9570b6d51f32a1c409c8243242c25e4545635801530",
-    "notched": "cd5f55de5773745e305344d17745caccf98228561107f06eaf52a3a9fb7ba562",
+    None: "8afb41cf98aac2b1f045f8e3411b6a8954f34609194d44359fc130338634ef52",
+    "blob": "345c5957df28ab2c3003f3637490fa7bf34ce6b856da7ef238693cc687b98e01",
+    "rects": "ad4b1e41145c643f43b66b4718e60f13ec268a7d4bc902293215acd06de11c4d",
+    "convex": "9faa6f033e78770182ece847f93a5555e79b2e796e3d46291e1aca175a45fadc",
+    "notched": "9b12742fa1e6d12625a9cad38831a76bc8a488a3a52554b3eb7a108ae301896a",
 }
 
 
@@ -111,7 +112,7 @@ _OLD_FINGERPRINTS = {
 def test_mixed_families_unchanged(family):
     h = hashlib.sha256()
     for seed in range(4):
-        h.update(np.ascontiguousarray(R.generate(seed, family)).tobytes())
+        h.update(np.ascontiguousarray(np.round(R.generate(seed, family), 9)).tobytes())
     assert h.hexdigest() == _OLD_FINGERPRINTS[family]
 
 

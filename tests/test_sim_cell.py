@@ -1,4 +1,5 @@
-"""The grasping cell: joint state, trajectories, gripper commands, a full physical grasp."""
+"""The grasping cell: joint state, trajectories, gripper commands, and the grasp sequence
+(``fourpin.sequence``) run on it: a full physical grasp, pushes, certification."""
 
 from __future__ import annotations
 
@@ -6,9 +7,11 @@ import numpy as np
 import pytest
 
 from fourpin import kinematics, shapes
+from fourpin.forces import Push
 from fourpin.frames import FLIP_X, translation
 from fourpin.gripper import GripperParams
 from fourpin.planner import plan
+from fourpin.sequence import GraspSequence
 from fourpin.sim.cell import JOINT_NAMES, GraspCell
 from fourpin.sim.objects import frame_pose
 
@@ -18,6 +21,16 @@ def cell():
     c = GraspCell()
     yield c
     c.close()
+
+
+@pytest.fixture(scope="module")
+def seq(cell):
+    return GraspSequence(cell, plan=lambda _rgb, _attempt: None)
+
+
+def _truth(cell):
+    """The spawned object's frame in {W}: grasps planned on its true outline."""
+    return frame_pose(cell.world, cell.object)
 
 
 def test_joint_state_order_is_the_contracts(cell):
@@ -51,27 +64,29 @@ def test_follow_trajectory_rejects_bad_input(cell):
 
 def test_gripper_command_is_reached_and_validated(cell):
     cell.reset()
-    cell.command_gripper(0.03, 0.05, 0.06, -0.01)
+    cell.command_gripper(GripperParams(0.03, 0.05, 0.06, -0.01))
     cell.step(cell.world.steps_for(1.5))
     np.testing.assert_allclose(cell.gripper.params().as_array(), [0.03, 0.05, 0.06, -0.01],
                                atol=2e-4)
     with pytest.raises(ValueError, match="q"):
-        cell.command_gripper(0.03, 0.05, 0.5, 0.0)
+        cell.command_gripper(GripperParams(0.03, 0.05, 0.5, 0.0))
 
 
-def test_move_to_view_places_the_camera_within_1mm(cell):
+def test_move_places_the_gripper_within_1mm(cell, seq):
     cell.reset()
-    err = cell.move_to_view(0.5, 0.05)
-    assert err < 1e-3
-    t = cell.gripper_pose()
-    np.testing.assert_allclose(t[:3, :3], FLIP_X[:3, :3], atol=1e-3)  # looking down
+    goal = translation(0.5, 0.05, 0.3) @ FLIP_X
+    assert seq.move(goal) < 1e-3
+    np.testing.assert_allclose(cell.gripper_pose()[:3, :3], FLIP_X[:3, :3], atol=1e-3)  # down
+    assert seq.move(translation(0, 0, 0.05) @ goal, straight=True) < 1e-3
 
 
-def test_camera_sees_the_object_under_it(cell):
+def test_camera_sees_the_object_under_it(cell, seq):
     cell.reset()
     cell.spawn_object("cross", (0.5, 0.05, 0.3))
-    cell.move_to_view(0.5, 0.05)
-    img = cell.camera_image()
+    img, frame = seq.view(0.5, 0.05)
+    np.testing.assert_allclose(frame[:3, 3], [0.5, 0.05, seq.top], atol=1e-3)  # the top face
+    x, y = seq.locate()      # from the search view: the cross's centroid is its origin
+    assert np.hypot(x - 0.5, y - 0.05) < 2e-3
     assert img.shape == (256, 256, 3)
     dark = img[..., 0] < 128
     ys, xs = np.nonzero(dark)
@@ -80,61 +95,81 @@ def test_camera_sees_the_object_under_it(cell):
     assert cell.camera_image(size=64).shape == (64, 64, 3)
 
 
-def test_planned_grasp_is_executed_by_the_motors(cell):
+def test_planned_grasp_is_executed_by_the_motors(cell, seq):
     cell.reset()
     poly = shapes.get("cube")
     g = plan(poly)
     cell.spawn_object(poly, (0.47, -0.04, 0.9))
-    start = frame_pose(cell.world, cell.object)
-    out = cell.execute_grasp(g.params, g.pose, max_effort=15.0)
+    start = _truth(cell)
+    out = seq.execute(g.params, g.pose, start, max_effort=15.0)
     assert out.success, out.message
     # each centre motor pushes at its force limit against the object
     np.testing.assert_allclose(cell.gripper.joint_efforts()[:2], [-15.0, -15.0], atol=0.5)
     assert all(out.contacts) and out.lifted and out.in_hand
-    assert out.pose_error[0] < 2e-3
+    # the object was closed on where it was planned (or at the palm-swapped twin pose)
+    assert min(np.hypot(*(np.subtract(out.pose_in_gripper[:2], p[:2])))
+               for p in (g.pose, (-g.pose[0], -g.pose[1]))) < 2e-3
     # the object was lifted by the gripper from where it stood, not put there
     end = frame_pose(cell.world, cell.object)
     assert end[2, 3] - start[2, 3] == pytest.approx(cell.cfg["grasp"]["lift_height"], abs=5e-3)
     assert np.hypot(*(end[:2, 3] - start[:2, 3])) < 5e-3
-    assert cell.disturb((5.0, 5.0), np.random.default_rng(0), duration=1.0)
+    moved = cell.push(Push(np.array([5.0, 0.0, 0.0]), np.zeros(3)), 1.0)
+    assert moved[0] < 2e-3 and moved[1] < np.radians(2)
     held_at = cell.object_pose_in_gripper()
-    c = cell.certify(np.random.default_rng(1))
+    c = cell.certify((0, 0, 0, 2))
     assert c.certified and c.form_closure, c
     np.testing.assert_allclose(cell.object_pose_in_gripper(), held_at, atol=1e-9)  # untouched
 
 
-def test_a_friction_grasp_on_parallel_edges_is_lifted_but_not_certified(cell):
+def test_a_friction_grasp_on_parallel_edges_is_lifted_but_not_certified(cell, seq):
     """Negative control in the cell: two pins on each of two parallel edges of the cube."""
     cell.reset()
     cell.spawn_object("cube", (0.47, -0.04, 0.0))
-    out = cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0))
+    out = seq.execute(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), _truth(cell))
     assert out.success and all(out.contacts), out.message   # four pins, lifted, held
-    c = cell.certify(np.random.default_rng(0))
+    c = cell.certify(0)
     assert not c.certified and not c.form_closure
 
 
-def _grasp_beside_the_cube(cell, **kwargs):
+def _grasp_beside_the_cube(cell, seq, **kwargs):
     """Spawn the cube, close the gripper 0.14 m beside it: (outcome, the cube's spawn pose)."""
     cell.reset()
     cell.spawn_object("cube", (0.42, 0.1, 0.0))
-    start = frame_pose(cell.world, cell.object)
+    start = _truth(cell)
     frame = translation(0.52, -0.1, 0.04) @ FLIP_X
-    return cell.execute_grasp(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame,
-                              **kwargs), start
+    return seq.execute(GripperParams(0.02, 0.02, 0.046, 0.0), (0.0, 0.0, 0.0), frame,
+                       **kwargs), start
 
 
-def test_grasp_of_nothing_fails_cleanly(cell):
-    out, _ = _grasp_beside_the_cube(cell)
+def test_grasp_of_nothing_fails_cleanly(cell, seq):
+    out, _ = _grasp_beside_the_cube(cell, seq)
     assert not out.success and not any(out.contacts) and not out.lifted and not out.in_hand
 
 
-def test_a_missed_close_is_released_without_a_lift(cell):
-    out, start = _grasp_beside_the_cube(cell, lift_failed=False)
+def test_a_missed_close_is_released_without_a_lift(cell, seq):
+    out, start = _grasp_beside_the_cube(cell, seq, lift_failed=False)
     assert not out.success and not out.lifted and "not lifted" in out.message
     closed_at = cell.gripper_pose()
     assert cell.gripper.params().q < 0.02                 # the palms closed on nothing
-    cell.release()
+    seq.release()
     assert cell.gripper.params().q == pytest.approx(cell.spec.ranges["q"][1], abs=1e-3)
     up = cell.gripper_pose()[:3, 3] - closed_at[:3, 3]
     np.testing.assert_allclose(up, [0.0, 0.0, cell.cfg["grasp"]["approach_height"]], atol=2e-3)
     np.testing.assert_allclose(frame_pose(cell.world, cell.object), start, atol=1e-4)
+
+
+def test_a_trial_runs_every_stage_and_certifies_the_planners_grasp(cell, monkeypatch):
+    """The whole sequence on the cell: stages in order, the planner's cube grasp certified."""
+    from fourpin.methods import GraspMethod
+
+    stages = []
+    monkeypatch.setattr(cell, "stage", stages.append)
+    cell.reset()
+    cell.spawn_object("cube", (0.47, -0.04, 0.4))
+    t = GraspSequence(cell, GraspMethod("planner", camera=cell.camera_model())).trial(
+        0, 0, 0, 5.0)
+    assert t.held and t.held_5n and t.certified and t.reached_closure, t.message
+    assert t.failure == "" and all(t.contacts) and t.source == "planner"
+    assert len(t.drift) == 2 and len(t.certify_drift) == 2      # hold, 5 N; two pushes
+    assert stages == ["locate", "view", "plan", "approach", "close", "lift", "hold", "push",
+                      "certify"]

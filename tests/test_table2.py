@@ -79,8 +79,6 @@ def test_format_table_shows_paper_rows_beside_ours() -> None:
     ({"beyond": (20.0, 10.0)}, "beyond"),
     ({"workers": 0}, "workers"),
     ({"attempts": 0}, "attempts"),
-    ({"method": "policy", "contour": "true"}, "contour"),
-    ({"contour": "sketch"}, "contour"),
 ])
 def test_run_refuses_bad_arguments(kwargs: dict, match: str) -> None:
     args = {"method": "planner", **kwargs}

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import time
-import traceback
 from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any
@@ -25,7 +24,7 @@ from fourpin_ros.conversions import (
     points_to_msgs,
     polygon_key,
 )
-from fourpin_ros.node import run_node
+from fourpin_ros.node import run_node, serve
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -135,7 +134,7 @@ class GqsNode(Node):
             res.distances = np.asarray(ev.distances, dtype=float)
             res.pins = points_to_msgs(ev.pins)
             return f'reward {res.reward:.6f}, form closure {res.form_closure}'
-        return self._serve('gqs', work, res)
+        return serve(self, 'gqs', work, res)
 
     def _on_plan(self, req: PlanGrasp.Request, res: PlanGrasp.Response) -> PlanGrasp.Response:
         def work() -> str:
@@ -146,20 +145,7 @@ class GqsNode(Node):
                 raise ValueError('no form-closure grasp exists within the gripper ranges')
             res.grasp = grasp_to_msg(best)
             return f'gqs {best.gqs:.3f} ({time.perf_counter() - t0:.3f} s)'
-        return self._serve('plan_grasp', work, res)
-
-    def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
-        """Run a request: success + message, or success false + the reason; never raise."""
-        try:
-            res.message = work()
-            res.success = True
-        except ValueError as e:
-            res.success, res.message = False, str(e)
-            self.get_logger().warn(f'{name}: {e}')
-        except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
-            res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
-            self.get_logger().error(f'{name}: {traceback.format_exc()}')
-        return res
+        return serve(self, 'plan_grasp', work, res)
 
 
 def main(args: list[str] | None = None) -> None:

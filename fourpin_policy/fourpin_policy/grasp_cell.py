@@ -13,6 +13,11 @@ Ctrl-C, or any node dying, shuts the cell down cleanly and says which node it wa
 Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...|random:N] [--trials N]
 [--method policy|planner|plain_policy] [--disturbance 5.0] [--json]``. Object poses are drawn
 uniformly in the spawn area of config/sim.yaml (``--seed``).
+
+Table 2 through the graph: ``grasp_cell --set test --count 20 --trials 2 --json`` runs the
+protocol of ``fourpin table2`` (the first ``--count`` objects of an object set, each
+spawned as a polygon at the trial's seeded pose with the robot reset, the goal carrying the
+trial's seeds) and prints its result, the same keys as ``fourpin table2 --json``.
 """
 
 from __future__ import annotations
@@ -27,21 +32,24 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from fourpin_ros.conversions import polygon_to_msg
 from fourpin_ros.processes import NodeDied, Processes
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from fourpin import config, shapes
+from fourpin.evaluation import table2 as _table2
+from fourpin.planar import uniform_pose
 from fourpin_msgs.action import ExecuteGrasp
-from fourpin_msgs.srv import Disturb, EvaluateGrasp, PlanGrasp, SpawnObject
+from fourpin_msgs.srv import Disturb, EvaluateGrasp, GraspState, PlanGrasp, SpawnObject
 
 # (package, executable) of the cell's nodes, in start order.
 NODES = (('fourpin_sim', 'sim_node'), ('fourpin_gqs', 'gqs_node'),
          ('fourpin_policy', 'grasp_node'))
 # Services that must be available before the cell is ready (and the grasp action).
 SERVICES = ((SpawnObject, 'sim/spawn_object'), (Disturb, 'sim/disturb'),
-            (EvaluateGrasp, 'gqs'), (PlanGrasp, 'plan_grasp'))
+            (GraspState, 'sim/grasp_state'), (EvaluateGrasp, 'gqs'), (PlanGrasp, 'plan_grasp'))
 GRASP = 'fourpin/execute_grasp'
 
 
@@ -110,7 +118,8 @@ class CellClient(Node):
         """
         x, y, yaw = pose
         spawn = self.call('sim/spawn_object', SpawnObject.Request(
-            shape=shape, seed=seed, random_pose=False, x=x, y=y, yaw=yaw), timeout)
+            shape=shape, seed=seed, random_pose=False, x=x, y=y, yaw=yaw, reset_robot=True),
+            timeout)
         if not spawn.success:
             return {'object': shape or f'random_{seed}', 'ok': False, 'held': False,
                     'held_disturbed': False, 'certified': False,
@@ -122,6 +131,36 @@ class CellClient(Node):
                 'held': bool(r.held), 'held_disturbed': bool(r.held_under_disturbance),
                 'certified': bool(r.certified), 'planning_time_s': float(r.planning_time_s),
                 'message': res.message}
+
+    def table2_trial(self, poly: np.ndarray, index: int, k: int, seed: int, method: str,
+                     force: float, timeout: float) -> Any:
+        """
+        Run trial ``k`` of object ``index`` (polygon ``poly``, m) as ``fourpin table2`` does.
+
+        The object stands at the trial's seeded pose, the robot reset; the goal carries the
+        trial's seeds. Returns the :class:`fourpin.sequence.Trial` of the result.
+        """
+        from fourpin.sequence import Trial
+
+        area = config.load('sim')['objects']['spawn_area']
+        x, y, yaw = uniform_pose(np.random.default_rng([seed, index, k, 0]), area)
+        spawn = self.call('sim/spawn_object', SpawnObject.Request(
+            polygon=polygon_to_msg(poly), x=x, y=y, yaw=yaw, reset_robot=True), timeout)
+        if not spawn.success:
+            raise ValueError(f'object {index}: spawn failed: {spawn.message}')
+        res = self.grasp(ExecuteGrasp.Goal(method=method, disturb=True, disturbance_n=force,
+                                           seed=seed, object_index=index, trial=k), timeout)
+        if not res.success:
+            raise ValueError(f'object {index} trial {k}: {res.message}')
+        r = res.result
+        planned = r.failure not in ('vision', 'no_grasp')
+        return Trial(index, k, planned, r.grasped, r.held, r.held_under_disturbance, (),
+                     r.held_any, r.held_under_disturbance_any, 1,
+                     r.planning_time_s if planned else float('nan'), (), r.failure,
+                     res.message, r.certified, r.reached_closure,
+                     params=(r.grasp.p1, r.grasp.p2, r.grasp.q, r.grasp.r),
+                     pose=(r.grasp.x, r.grasp.y, r.grasp.gamma),
+                     contacts=tuple(bool(c) for c in r.contacts))
 
 
 def object_list(spec: str) -> list[tuple[str, int]]:
@@ -151,9 +190,7 @@ def random_poses(n: int, seed: int) -> list[tuple[float, float, float]]:
     """``n`` planar world poses (m, m, rad) uniform in the spawn area of config/sim.yaml."""
     area = config.load('sim')['objects']['spawn_area']
     rng = np.random.default_rng(seed)
-    lo = np.array([area['x'][0], area['y'][0], area['gamma'][0]], dtype=float)
-    hi = np.array([area['x'][1], area['y'][1], area['gamma'][1]], dtype=float)
-    return [tuple(float(v) for v in p) for p in rng.uniform(lo, hi, (n, 3))]
+    return [uniform_pose(rng, area) for _ in range(n)]
 
 
 def format_table(rows: list[dict[str, Any]], disturbance: float) -> str:
@@ -204,6 +241,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--log-dir', type=Path, default=None,
                    help='folder for the nodes\' output (default: a temporary folder)')
     p.add_argument('--json', action='store_true', help='print the rows as JSON instead')
+    p.add_argument('--set', default=None,
+                   help='run the Table 2 protocol on this object set instead (test, test2, '
+                        'validation, families, family:NAME; fourpin table2 --set)')
+    p.add_argument('--count', type=int, default=20,
+                   help='with --set: the first N objects of the set (default 20)')
+    p.add_argument('--out', type=Path, default=None,
+                   help='with --set: also write the JSON result here')
     args = p.parse_args(argv)
     if args.trials < 1:
         p.error('--trials must be >= 1')
@@ -215,9 +259,43 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error('--camera-rate must be in [0.5, 120] Hz')
     try:
         args.object_list = object_list(args.objects)
+        if args.set is not None:
+            from fourpin.random_objects import object_set
+
+            if not 1 <= args.count <= 1000:
+                raise ValueError('--count must be in [1, 1000]')
+            args.polygons = object_set(args.set, args.count)
     except ValueError as e:
         p.error(str(e))
     return args
+
+
+def run_table2(client: CellClient, args: argparse.Namespace, out: list[Any]) -> int:
+    """Run the Table 2 protocol through the graph, appending each Trial to ``out``."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(args.polygons) * args.trials, desc=f'graph table2 {args.method}',
+               unit='trial', file=sys.stderr)
+    for index, poly in enumerate(args.polygons):
+        for k in range(args.trials):
+            out.append(client.table2_trial(poly, index, k, args.seed, args.method,
+                                           args.disturbance, args.trial_timeout))
+            bar.update()
+    bar.close()
+    return 0
+
+
+def table2_result(args: argparse.Namespace, trials: list[Any], wall_s: float) -> dict:
+    """Return the ``fourpin table2`` JSON object of the graph's trials, with provenance."""
+    res = _table2.summarise(args.method, trials, len(args.polygons), args.trials, args.seed,
+                            args.disturbance, 1, wall_s)
+    res['attempts'], res['object_set'], res['resumed_trials'] = 1, args.set, 0
+    if args.method in _table2.POLICY_METHODS:
+        res['policy_sha256'] = _table2.policy_sha256(
+            None if args.policy is None else str(args.policy))
+    res['through'] = 'ros graph (grasp_cell)'
+    res['command'] = ' '.join(['ros2 run fourpin_policy grasp_cell', *sys.argv[1:]])
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     client = None
     rc = 0
     rows: list[dict[str, Any]] = []
+    trials: list[Any] = []
     try:
         sim_time = ['-p', 'use_sim_time:=true']     # every node follows sim_node's /clock
         node_args = {'sim_node': [*sim_time, '-p', f'real_time_factor:={args.real_time_factor}',
@@ -244,6 +323,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'[grasp_cell] starting nodes (logs in {log_dir}) ...', file=sys.stderr)
         client.wait_ready(args.ready_timeout)
         print('[grasp_cell] ready', file=sys.stderr)
+        if args.set is not None:
+            t0 = time.monotonic()
+            rc = run_table2(client, args, trials)
+            wall = time.monotonic() - t0
+            args.object_list = []
         poses = iter(random_poses(len(args.object_list) * args.trials, args.seed))
         for shape, seed in args.object_list:
             for _ in range(args.trials):
@@ -257,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         print('[grasp_cell] interrupted: shutting down', file=sys.stderr)
         rc = 130
-    except (NodeDied, TimeoutError, FileNotFoundError) as e:
+    except (NodeDied, TimeoutError, FileNotFoundError, ValueError) as e:
         print(f'[grasp_cell] stopping: {e}', file=sys.stderr)
         rc = 1
     finally:
@@ -265,6 +349,12 @@ def main(argv: list[str] | None = None) -> int:
         if client is not None:
             client.destroy_node()
         rclpy.try_shutdown()
+    if trials:
+        res = table2_result(args, trials, wall if rc == 0 else float('nan'))
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(json.dumps(res, indent=1) + '\n')
+        print(json.dumps(res) if args.json else _table2.format_table(res))
     if rows:
         if args.json:
             print(json.dumps({'method': args.method, 'disturbance_n': args.disturbance,

@@ -1,32 +1,33 @@
 """
-grasp_node: one grasp trial through the ROS graph, with the learned policy or the planner.
+grasp_node: grasp trials through the ROS graph, with the learned policy or the planner.
 
-Sequence of ``/fourpin/execute_grasp`` (ExecuteGrasp), all through topics and services:
+The action ``fourpin/execute_grasp`` (and its service twin) runs one trial of the core
+grasp sequence, :class:`fourpin.sequence.GraspSequence`, the same code and config values
+as ``fourpin table2`` in-process: locate, view, plan, approach, close, lift, hold, push,
+certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
 
-1. locate: the arm goes to a search pose high above the spawn area; the object's
-   cross-section is recovered from ``/camera/image_raw`` and its centroid put in {W};
-2. view: the gripper frame {V} goes ``view_distance`` (config/camera.yaml) above the
-   object's top face, centred on it, and a fresh image is taken;
-3. choose the grasp {G} in {V}: ``method`` ``policy`` runs the learned method on the
-   image (``fourpin.learn.policy.GraspPolicy``: VAE+PPO proposals aimed at their
-   valleys' bottoms), ``plain_policy`` the VAE+PPO action alone, ``planner`` calls
-   ``/plan_grasp`` with the cross-section recovered from this very image (the object
-   frame is then {V}; {G} in {V} is the inverse of the planned pose);
-4. execute: spread the pins (p1, p2, r) with the palms open, descend straight down to the
-   grasp height (UR5e joint targets by analytic IK, ``fourpin.sim.ur5e``) on
-   ``/scaled_joint_trajectory_controller/joint_trajectory``, close the palms with the
-   force limit on ``/fourpin_gripper/command``, lift;
-5. measure: ``/sim/disturb`` with no force (held), with the requested force (held under
-   disturbance), then in ``certify`` mode (certified: form closure, not friction);
-   release and go back up.
+- arm motions are ``JointTrajectory`` messages on
+  ``scaled_joint_trajectory_controller/joint_trajectory``, planned by the engine-free
+  ``fourpin.kinematics.ArmModel`` from ``joint_states``, waited for in the stamps of
+  ``joint_states`` (simulated time);
+- the gripper is commanded on ``fourpin_gripper/command``; the images come from
+  ``camera/image_raw``;
+- what a simulated cell tells about the grasp comes from the simulator's services:
+  ``sim/grasp_state`` (pins touching, the object in {G}), ``sim/disturb`` (exact pushes
+  drawn by the sequence from the trial's seeds, and the certification);
+- ``method`` ``policy`` runs the learned method on the view image (VAE+PPO proposals aimed
+  at their valleys' bottoms), ``plain_policy`` the VAE+PPO action alone, ``planner`` calls
+  ``plan_grasp`` with the cross-section recovered from the image
+  (``fourpin.methods.GraspMethod``).
 
-The outcome is the service's response and is published on ``/fourpin/grasp_result``
-(object name from the simulator's latched ``/sim/object``). Names are relative: a
-namespace (``--ros-args -r __ns:=/cell1``) moves the whole cell.
-Waits are in the node's clock: simulated time with ``use_sim_time`` (needed when sim_node
-runs faster than real time; grasp_cell sets it), with wall-clock limits. An input that
-falls silent fails the running trial within ``input_timeout`` s, naming the topic; a
-service that vanishes while it should answer fails it too.
+A goal's ``seed``, ``object_index`` and ``trial`` give the trial the seeds of
+``fourpin table2`` (its pushes and certification). The outcome is the result and is published
+on ``fourpin/grasp_result`` (object name from the simulator's latched ``sim/object``).
+Names are relative: a namespace (``--ros-args -r __ns:=/cell1``) moves the whole cell.
+Stamps come from the node's clock: simulated time with ``use_sim_time`` (needed when
+sim_node runs faster than real time; grasp_cell sets it). An input that falls silent
+fails the running trial within ``input_timeout`` s, naming the topic; a service that
+vanishes while it should answer fails it too.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ import rclpy
 from builtin_interfaces.msg import Duration
 from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
 from fourpin_ros.node import run_node
+from geometry_msgs.msg import Vector3
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -56,52 +58,100 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fourpin import config, kinematics
 from fourpin import polygon as fp_polygon
-from fourpin.frames import rot_z, top_down, translation
+from fourpin.forces import Certification, Push, PushOutcome
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import GripperParams, default_spec, params_from_joints, pins_from_params
+from fourpin.methods import METHODS, POLICY_METHODS, GraspMethod
+from fourpin.planar import inverse
+from fourpin.sequence import GraspSequence, Plan
 from fourpin.vision.camera import CameraModel
-from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.action import ExecuteGrasp as ExecuteGraspAction
 from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
-from fourpin_msgs.srv import Disturb, ExecuteGrasp, PlanGrasp
+from fourpin_msgs.srv import Disturb, ExecuteGrasp, GraspState, PlanGrasp
 
-METHODS = ('policy', 'planner', 'plain_policy')
 JOINTS, CAMERA = 'joint_states', 'camera/image_raw'   # the inputs, relative names
 EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
 CLOCK_MISMATCH = 600.0  # s: stamps this far from the node's clock mean another time base
 STARTUP_GRACE = 5.0  # x input_timeout: the wait for an input's first message (discovery)
-ARRIVAL_GRACE = 1.0  # s of simulated time a blocked arm gets before the trial goes on
-LINEAR_SPEED = 0.1  # m/s, straight approach and lift (as config/sim.yaml's cell)
-TRANSFER_SPEED = 0.3  # m/s, straight moves to the search and view poses (clear of the table)
-STALLED = 0.01  # rad/s: an arm slower than this has stopped
-ARRIVAL_TOL = 0.01  # rad, a larger joint error after a move is reported in the message
 
 
 class Canceled(Exception):
     """The running goal was canceled."""
 
 
-def grasp_in_view_from_pose(pose: tuple[float, float, float]) -> tuple[float, float, float]:
-    """{G} in {V} from the pose (x, y, gamma) of {V} (the object frame) in {G}: its inverse."""
-    x, y, g = pose
-    gx, gy = fp_polygon.rotate(np.array([-x, -y]), -g)
-    return float(gx), float(gy), float(-g)
+class _GraphCell:
+    """The :class:`fourpin.sequence.Cell` of the ROS graph, seen from a :class:`GraspNode`."""
 
+    def __init__(self, node: GraspNode) -> None:
+        self.node = node
+        self._commanded: GripperParams | None = None
 
-def half_turn_equivalent(params: GripperParams, g_in_v: tuple[float, float, float]
-                         ) -> tuple[GripperParams, tuple[float, float, float]]:
-    """
-    Return the same grasp with {G} turned by at most pi/2 rad from {V}.
+    def camera_model(self) -> CameraModel:
+        return self.node._camera
 
-    Turning {G} by pi about z_G swaps the palms: (p1, p2, q, r) -> (p2, p1, q, r) puts the
-    same four pins in the same places. A small wrist turn keeps the UR5e's IK on the branch
-    of the view pose instead of flipping the shoulder.
-    """
-    gx, gy, gt = g_in_v
-    if abs(gt) <= math.pi / 2:
-        return params, g_in_v
-    turned = gt - math.copysign(math.pi, gt)
-    return GripperParams(params.p2, params.p1, params.q, params.r), (gx, gy, turned)
+    def _time(self) -> float:
+        """Return the cell's time: the stamp of the latest joint state, s."""
+        self.node._state()
+        return self.node._stamp(self.node._joints)
+
+    def _until(self, what: str, t: float) -> None:
+        """Wait until a joint state stamped at or after ``t`` s has arrived."""
+        self.node._wait_for(what, lambda: self.node._stamp(self.node._joints) >= t)
+
+    def follow(self, trajectory: kinematics.Trajectory, settle: float) -> None:
+        msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
+        for t, q in zip(trajectory.times, trajectory.positions, strict=True):
+            if t <= 0:     # the start: the arm starts where it is, as with the UR driver
+                continue
+            msg.points.append(JointTrajectoryPoint(positions=q.tolist(), time_from_start=Duration(
+                sec=int(t), nanosec=int((t % 1.0) * 1e9))))
+        t0 = self._time()
+        self.node._publish(self.node._arm_pub, msg)
+        self._until('the arm to reach its target', t0 + trajectory.duration + settle)
+
+    def arm_joints(self) -> np.ndarray:
+        return self.node._state()[0]
+
+    def gripper_pose(self) -> np.ndarray:
+        return self.node._arm.gripper_pose(self.arm_joints())
+
+    def command_gripper(self, params: GripperParams, max_effort: float | None = None) -> None:
+        self.node._publish(self.node._gripper_pub, GripperCommand(
+            p1=params.p1, p2=params.p2, q=params.q, r=params.r,
+            max_effort=0.0 if max_effort is None else float(max_effort)))
+        self._commanded = params
+
+    def commanded(self) -> GripperParams:
+        if self._commanded is None:
+            raise ValueError('the gripper has not been commanded yet')
+        return self._commanded
+
+    def wait(self, seconds: float) -> None:
+        self._until(f'{seconds:.2f} s of simulated time', self._time() + seconds)
+
+    def camera_image(self) -> np.ndarray:
+        return self.node._fresh_image()
+
+    def touch(self) -> tuple[tuple[bool, ...], np.ndarray, float, float]:
+        r = self.node._sim_call(self.node._state_cli, GraspState.Request())
+        return tuple(bool(c) for c in r.contacts), np.array([r.x, r.y, r.gamma]), r.height, r.q
+
+    def push(self, push: Push, duration: float) -> tuple[float, float]:
+        f, o = push.force, push.offset
+        r = self.node._sim_call(self.node._disturb_cli, Disturb.Request(
+            exact=True, duration=duration, force_vector=Vector3(x=float(f[0]), y=float(f[1])),
+            offset=Vector3(x=float(o[0]), y=float(o[1]))))
+        return r.displacement, r.rotation
+
+    def certify(self, seed: Any) -> Certification:
+        r = self.node._sim_call(self.node._disturb_cli, Disturb.Request(
+            certify=True, seed_sequence=[int(v) for v in seed]))
+        # the service reports the largest motion over the pushes, not each push
+        worst = PushOutcome((r.force, 0.0), (0.0, 0.0), r.displacement, r.rotation, r.held)
+        return Certification(bool(r.held), bool(r.form_closure), (), (0.0, 0.0), (worst,))
+
+    def stage(self, name: str) -> None:
+        self.node._report(name)
 
 
 def _float_param(lo: float, hi: float, text: str) -> ParameterDescriptor:
@@ -115,7 +165,7 @@ class GraspNode(Node):
     def __init__(self) -> None:
         """Declare parameters, topics, clients and the /fourpin/execute_grasp service."""
         super().__init__('grasp_node')
-        sim = config.load('sim')
+        sim = config.load('sim')   # the grasp sequence's values, as in-process
         self._sim_cfg = sim
         self.declare_parameter('method', 'policy', ParameterDescriptor(
             description='How the grasp is chosen: policy (VAE+PPO proposals aimed at their '
@@ -125,38 +175,23 @@ class GraspNode(Node):
         self.declare_parameter('policy_path', '', ParameterDescriptor(
             description='PPO policy file (with its .json sidecar); empty: config/learn.yaml.',
             read_only=True))
-        self.declare_parameter('joint_speed', float(sim['arm']['max_joint_speed']), _float_param(
-            0.05, kinematics.MAX_VELOCITY, 'Fastest joint speed of planned arm motions, rad/s.'))
-        self.declare_parameter('search_height', 0.50, _float_param(
-            0.25, 0.80, 'Height of {G} above the table in the locating view, m.'))
         self.declare_parameter('motion_timeout', 60.0, _float_param(
             1.0, 600.0, 'Wall-clock limit of each motion or wait, s.'))
         self.declare_parameter('input_timeout', 2.0, _float_param(
             0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited on), '
             'or of a service being called, that fails the running trial, s.'))
-        self.declare_parameter('close_time', float(sim['grasp']['close_time']), _float_param(
-            0.1, 10.0, 'Simulated time the palms get to close, s.'))
-        self.declare_parameter('hold_check_time', float(sim['disturbance']['settle_time']),
-                               _float_param(0.05, 10.0, 'Simulated time of the no-force hold '
-                                            'check after lifting, s.'))
-        self.declare_parameter('disturbance_time', float(sim['disturbance']['duration']),
-                               _float_param(0.1, 30.0, 'Simulated time the disturbance '
-                                            'force acts, s.'))
         self._check_method(self.get_parameter('method').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._spec = default_spec()
         self._camera = CameraModel.from_config()
-        self._housing = translation(0.0, 0.0, float(sim['gripper']['housing_height']))
-        bx, by, bz = (float(v) for v in sim['arm']['base_xyz'])
-        self._base = translation(bx, by, bz) @ rot_z(float(sim['arm'].get('base_yaw', 0.0)))
+        self._arm = kinematics.ArmModel.from_config(sim)
         self._policy: Any = None
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._image: Image | None = None
         # wall time of the last message on each input (None: none yet)
         self._heard: dict[str, float | None] = {JOINTS: None, CAMERA: None}
-        self._trial = 0
         self._object_name = ''
 
         io = ReentrantCallbackGroup()
@@ -173,6 +208,7 @@ class GraspNode(Node):
         self._result_pub = self.create_publisher(GraspResult, 'fourpin/grasp_result', 10)
         self._plan_cli = self.create_client(PlanGrasp, 'plan_grasp', callback_group=io)
         self._disturb_cli = self.create_client(Disturb, 'sim/disturb', callback_group=io)
+        self._state_cli = self.create_client(GraspState, 'sim/grasp_state', callback_group=io)
         self._busy = threading.Lock()       # one trial at a time, goal or service request
         self._stage: Callable[[str], None] = lambda _s: None
         self._cancelled: Callable[[], bool] = lambda: False
@@ -267,11 +303,6 @@ class GraspNode(Node):
         except KeyError as e:
             raise ValueError(f'{self.resolve_topic_name(JOINTS)} lacks joint {e}') from e
 
-    def _sim_sleep(self, seconds: float) -> None:
-        """Wait ``seconds`` of the node's clock (with joint states flowing)."""
-        t0 = self._now()
-        self._wait_for(f'{seconds:.2f} s of simulated time', lambda: self._now() >= t0 + seconds)
-
     def _fresh_image(self) -> np.ndarray:
         """
         Wait for the first camera image stamped after now (the node's clock); return it.
@@ -296,80 +327,10 @@ class GraspNode(Node):
                              (JOINTS, CAMERA))
         return msg_to_image(msg)
 
-    # --- motion ---------------------------------------------------------------------
-    def _ik(self, t_wg: np.ndarray, seed: np.ndarray) -> np.ndarray:
-        """UR5e joint angles placing the gripper frame at world pose ``t_wg``."""
-        t06 = np.linalg.inv(self._base) @ t_wg @ np.linalg.inv(self._housing)
-        return kinematics.inverse_kinematics(t06, seed)
-
-    def _move(self, poses: list[np.ndarray], linear_speed: float | None = None) -> float:
-        """
-        Move {G} through world poses (IK waypoints) and wait until the arm is there.
-
-        Segments are timed by ``joint_speed`` and, with ``linear_speed`` (m/s), by the
-        Cartesian distance too. The wait ends when the arm is within tolerance after the
-        trajectory's duration, or, when it is blocked (a contact), once it has stopped
-        ``ARRIVAL_GRACE`` s of simulated time later; returns the remaining joint error (rad).
-        """
-        q, _ = self._state()
-        speed = self.get_parameter('joint_speed').value
-        traj = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
-        t = 0.0
-        prev = None
-        for pose in poses:
-            goal = self._ik(pose, q)
-            dt = max(float(np.abs(goal - q).max()) / speed, 0.05)
-            if linear_speed and prev is not None:
-                dt = max(dt, float(np.linalg.norm(pose[:3, 3] - prev[:3, 3])) / linear_speed)
-            t += dt
-            traj.points.append(JointTrajectoryPoint(
-                positions=goal.tolist(), time_from_start=Duration(
-                    sec=int(t), nanosec=int((t % 1.0) * 1e9))))
-            q, prev = goal, pose
-        t0 = self._now()
-        self._publish(self._arm_pub, traj)
-        tol = 5 * float(self._sim_cfg['arm']['settle_tolerance'])
-
-        def arrived() -> bool:
-            now, (arm, _) = self._now(), self._state_nowait()
-            if now < t0 + t:
-                return False
-            if float(np.abs(arm - q).max()) < tol:
-                return True
-            vel = np.asarray(self._joints.velocity[:6]) if self._joints.velocity else arm
-            return now >= t0 + t + ARRIVAL_GRACE and float(np.abs(vel).max()) < STALLED
-        self._wait_for('the arm to reach its target', arrived)
-        err = self._state_nowait()[0] - q
-        if np.abs(err).max() > ARRIVAL_TOL:
-            self.get_logger().warn(f'arm stopped {np.round(err, 3).tolist()} rad short of '
-                                   'its target (blocked by a contact?)')
-        return float(np.abs(err).max())
-
-    def _gripper_pose(self) -> np.ndarray:
-        """World pose T_WG of the gripper frame from the measured joints (forward kinematics)."""
-        return self._base @ kinematics.forward_kinematics(self._state()[0]) @ self._housing
-
-    def _line(self, start: np.ndarray, goal: np.ndarray) -> list[np.ndarray]:
-        """Waypoints (every 1 cm) of a straight Cartesian line from start to goal."""
-        out = []
-        n = max(1, int(np.ceil(np.linalg.norm(goal[:3, 3] - start[:3, 3]) / 0.01)))
-        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-            p = goal.copy()
-            p[:3, 3] = (1 - s) * start[:3, 3] + s * goal[:3, 3]
-            out.append(p)
-        return out
-
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish a command once the simulator (or robot) subscribes to it."""
         self._wait_for(f'a subscriber on {pub.topic_name}', lambda: pub.get_subscription_count())
         pub.publish(msg)
-
-    def _gripper(self, params: GripperParams, settle: float) -> None:
-        """Command the gripper and wait ``settle`` s of simulated time."""
-        cmd = GripperCommand(p1=params.p1, p2=params.p2, q=params.q, r=params.r,
-                             max_effort=self._spec.max_effort)
-        self._publish(self._gripper_pub, cmd)
-        self._sim_sleep(settle)
 
     def _call(self, client: Any, request: Any, inputs: tuple[str, ...] = ()) -> Any:
         """
@@ -408,6 +369,13 @@ class GraspNode(Node):
                 raise TimeoutError(f'{name} did not answer within {timeout:.0f} s')
         return future.result()
 
+    def _sim_call(self, client: Any, request: Any) -> Any:
+        """Call a simulator service; ValueError with its message when it refuses."""
+        res = self._call(client, request, (JOINTS,))
+        if not res.success:
+            raise ValueError(f'{self.resolve_service_name(client.srv_name)}: {res.message}')
+        return res
+
     # --- the trial ------------------------------------------------------------------
     def _check_method(self, method: str) -> str:
         if method not in METHODS:
@@ -425,112 +393,48 @@ class GraspNode(Node):
                 raise ValueError(f'cannot load the policy: {e}') from e
         return self._policy
 
-    def _locate(self) -> tuple[float, float]:
-        """World (x, y) of the object's centroid, seen from the search pose."""
-        area = self._sim_cfg['objects']['spawn_area']
-        top = float(config.load('objects')['height'])
-        z = self.get_parameter('search_height').value
-        search = top_down(float(np.mean(area['x'])), float(np.mean(area['y'])), z)
-        self._move(self._line(self._gripper_pose(), search), TRANSFER_SPEED)
-        rgb = self._fresh_image()
-        try:
-            poly = polygon_from_image(rgb, self._camera, depth=z - top)
-        except ValueError as e:
-            raise ValueError(f'no object found in the search view: {e}') from e
-        c = fp_polygon.centroid(poly)
-        return tuple((search @ np.array([c[0], c[1], z - top, 1.0]))[:2])
-
-    def _choose(self, method: str, rgb: np.ndarray) -> tuple[GripperParams, tuple, float]:
-        """Choose the pre-grasp: (params with q open, {G} in {V}, planning time s)."""
-        if method != 'planner':
-            g = self._load_policy().plan(rgb, aim=method == 'policy')
-            return g.params, g.grasp_in_view, g.planning_time_s
+    def _plan_service(self, poly: np.ndarray) -> Plan | None:
+        """Plan with the planner through ``plan_grasp`` (timed: the round trip)."""
         t0 = time.perf_counter()
-        try:
-            poly = polygon_from_image(rgb, self._camera)
-        except ValueError as e:
-            raise ValueError(f'no object contour in the view image: {e}') from e
         res = self._call(self._plan_cli, PlanGrasp.Request(polygon=polygon_to_msg(poly)))
+        dt = time.perf_counter() - t0
         if not res.success:
-            raise ValueError(f'{self.resolve_service_name(self._plan_cli.srv_name)}: '
-                             f'{res.message}')
+            self.get_logger().info(f'{self.resolve_service_name(self._plan_cli.srv_name)}: '
+                                   f'{res.message}')
+            return None
         g = res.grasp
         q_open = self._spec.ranges['q'][1]
-        return (GripperParams(g.p1, g.p2, q_open, g.r),
-                grasp_in_view_from_pose((g.x, g.y, g.gamma)), time.perf_counter() - t0)
+        return (GripperParams(g.p1, g.p2, q_open, g.r), (g.x, g.y, g.gamma), dt, 'planner',
+                0.0)
 
-    def _disturb(self, force: float, duration: float, seed: int) -> Disturb.Response:
-        req = Disturb.Request(force_min=force, force_max=force, duration=duration, seed=seed)
-        return self._call(self._disturb_cli, req, (JOINTS,))
-
-    def _run_trial(self, method: str, disturb: bool, force: float,
-                   result: GraspResult) -> str:
-        g = self._sim_cfg['grasp']
-        top = float(config.load('objects')['height'])
-        view_h = self._camera.view_distance
-        self._report('locate')
-        cx, cy = self._locate()
-        self._report('view')
-        view = top_down(cx, cy, top + view_h)
-        self._move(self._line(self._gripper_pose(), view), TRANSFER_SPEED)
-        rgb = self._fresh_image()
-        self._report('plan')
-        params, g_in_v, plan_s = self._choose(method, rgb)
-        params, (gx, gy, gt) = half_turn_equivalent(params, g_in_v)
-        result.planning_time_s = plan_s
-        grasp_z = float(g['pin_tip_clearance']) + self._spec.pin_length
-        above = view @ translation(gx, gy, 0.0) @ rot_z(gt)
-        at = above.copy()
-        at[2, 3] = grasp_z
-        self._report('approach')
-        self._gripper(params, 0.5)
-        notes = []
-        if self._move([above]) > ARRIVAL_TOL:
-            notes.append('pre-grasp not reached')
-        if self._move(self._line(above, at), LINEAR_SPEED) > ARRIVAL_TOL:
-            notes.append('descent blocked')
-        q_min = self._spec.ranges['q'][0]
-        self._report('close')
-        self._gripper(GripperParams(params.p1, params.p2, q_min, params.r),
-                      self.get_parameter('close_time').value)
-        _, grip = self._state()
-        closed = params_from_joints(grip)
-        lifted = at.copy()
-        lifted[2, 3] += float(g['lift_height'])
-        self._report('lift')
-        self._move(self._line(at, lifted), LINEAR_SPEED)
-        self._fill_grasp(result.grasp, closed, (gx, gy, gt))
-        self._report('hold')
-        hold = self._disturb(0.0, self.get_parameter('hold_check_time').value, self._trial)
-        result.held = bool(hold.success and hold.held)
-        if disturb and result.held:
-            self._report('push')
-            push = self._disturb(force, self.get_parameter('disturbance_time').value,
-                                 self._trial)
-            result.held_under_disturbance = bool(push.success and push.held)
-            result.disturbance_n = float(push.force)
-        if result.held:
-            self._report('certify')
-            cert = self._call(self._disturb_cli,
-                              Disturb.Request(certify=True, seed=self._trial), (JOINTS,))
-            result.certified = bool(cert.success and cert.held)
-            notes.append(f'certification: {cert.message}')
+    def _run_trial(self, method: str, req: Any, result: GraspResult) -> str:
+        """Run the core grasp sequence through the graph; fill ``result`` from its trial."""
+        policy = self._load_policy() if method in POLICY_METHODS else None
+        plan = GraspMethod(method, policy, self._camera, self._plan_service)
+        seq = GraspSequence(_GraphCell(self), plan, sim_config=self._sim_cfg)
+        t = seq.trial(req.object_index, req.trial, req.seed,
+                      req.disturbance_n if req.disturb else 0.0)
         self._report('release')
-        self._gripper(GripperParams(params.p1, params.p2, self._spec.ranges['q'][1], params.r),
-                      0.5)
-        self._move([lifted @ translation(0.0, 0.0, -0.05)])  # z_G points down
-        notes.append(f'hold check: {hold.message}')
+        seq.release()
+        result.planning_time_s = t.planning_time_s if t.planned else 0.0
+        result.held, result.held_under_disturbance = t.held, t.held_5n and req.disturb
+        result.held_any = t.held_any
+        result.held_under_disturbance_any = t.held_5n_any and req.disturb
+        result.certified, result.reached_closure = t.certified, t.reached_closure
+        result.grasped, result.failure = t.grasped, t.failure
+        result.disturbance_n = float(req.disturbance_n) if req.disturb else 0.0
+        if t.contacts:
+            result.contacts = list(t.contacts)
+            self._fill_grasp(result.grasp, GripperParams(*t.params), t.pose)
         return (f'{method}: held={result.held} held_under_disturbance='
-                f"{result.held_under_disturbance} certified={result.certified} "
-                f"({'; '.join(notes)})")
+                f'{result.held_under_disturbance} certified={result.certified} '
+                f"({t.failure or 'all stages passed'}: {t.message})")
 
-    def _fill_grasp(self, msg: Grasp, params: GripperParams, g_in_v: tuple) -> None:
+    def _fill_grasp(self, msg: Grasp, params: GripperParams, pose: tuple) -> None:
         """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""
-        gx, gy, gt = g_in_v
         msg.p1, msg.p2, msg.q, msg.r = (float(v) for v in params.as_array())
-        x, y, gamma = grasp_in_view_from_pose((gx, gy, gt))  # the inverse is an involution
-        msg.x, msg.y, msg.gamma = x, y, gamma
-        pins_v = fp_polygon.transform(pins_from_params(params.as_array()), gx, gy, gt)
+        msg.x, msg.y, msg.gamma = (float(v) for v in pose)
+        pins_v = fp_polygon.transform(pins_from_params(params.as_array()), *inverse(pose))
         msg.pins = points_to_msgs(pins_v)
         msg.pin_radius = self._spec.pin_radius
 
@@ -565,7 +469,7 @@ class GraspNode(Node):
     def _execute(self, req: Any, stage: Callable[[str], None], cancelled: Callable[[], bool]
                  ) -> tuple[bool, str, GraspResult]:
         """
-        Run one trial of the request (method, disturb, disturbance_n).
+        Run one trial of the request (method, disturb, disturbance_n, seeds).
 
         Returns (success, message, result); ``stage(name)`` is told each stage and
         ``cancelled()`` polled.
@@ -580,8 +484,10 @@ class GraspNode(Node):
             if req.disturb and not (math.isfinite(req.disturbance_n)
                                     and 0.0 <= req.disturbance_n <= 100.0):
                 raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
-            self._trial += 1
-            ok, message = True, self._run_trial(method, req.disturb, req.disturbance_n, result)
+            if min(req.seed, req.object_index, req.trial) < 0:
+                raise ValueError('seed, object_index and trial must be >= 0, got '
+                                 f'{req.seed}, {req.object_index}, {req.trial}')
+            ok, message = True, self._run_trial(method, req, result)
         except Canceled as e:
             ok, message = False, str(e)
             self._stop()

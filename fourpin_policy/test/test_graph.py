@@ -79,7 +79,9 @@ def test_the_grasp_action_reports_its_stages_and_a_certified_result(graph):
     status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
                                   feedback=lambda fb: stages.append(fb.stage))
     assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
-    assert res.result.held and res.result.held_under_disturbance and res.result.certified
+    r = res.result
+    assert r.held and r.held_under_disturbance and r.certified, res.message
+    assert all(r.contacts) and r.grasped and r.reached_closure and r.failure == ''
     assert res.result.header.stamp.sec < 3600       # sim time: the node's clock is /clock
     order = [s for i, s in enumerate(stages) if s not in stages[:i]]
     assert order == ['locate', 'view', 'plan', 'approach', 'close', 'lift', 'hold', 'push',

@@ -7,6 +7,7 @@ keeps serving. Private ROS domain (``ROS_DOMAIN_ID`` + 3), discovery on loopback
 waits, processes always stopped.
 """
 
+import json
 import math
 import os
 import subprocess
@@ -127,6 +128,33 @@ def test_bad_requests_get_clear_errors(graph, fields, reason):
     res = graph.call(ExecuteGrasp, '/fourpin/execute_grasp', ExecuteGrasp.Request(**fields))
     assert not res.success and reason in res.message
     graph.procs.check()
+
+
+def test_table2_through_the_graph_agrees_with_the_in_process_run(tmp_path):
+    """grasp_cell --set runs fourpin table2's protocol (same keys); object 0 as in-process."""
+    from fourpin.evaluation import table2
+    from fourpin.random_objects import object_set
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str((DOMAIN + 4) % 232))
+    out = subprocess.run([str(executable('fourpin_policy', 'grasp_cell')), '--set', 'test',
+                          '--count', '1', '--trials', '1', '--method', 'planner', '--json',
+                          '--out', str(tmp_path / 'graph.json'), '--log-dir', str(tmp_path)],
+                         capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout)
+    assert res == json.loads((tmp_path / 'graph.json').read_text())
+    runner = table2.Runner('planner')
+    try:
+        local = table2.summarise('planner', [runner.trial(object_set('test', 1)[0], 0, 0, 0, 5.0)],
+                                 1, 1, 0, 5.0, 1, 0.0)
+    finally:
+        runner.close()
+    assert set(local) <= set(res) and res['object_set'] == 'test'
+    (g,), (t,) = res['per_trial'], json.loads(json.dumps(local['per_trial']))
+    assert g['held_5n'] and g['certified'] and g['failure'] == '', g['message']
+    assert {k: g[k] for k in ('held', 'held_5n', 'certified', 'contacts')} == \
+        {k: t[k] for k in ('held', 'held_5n', 'certified', 'contacts')}
+    np.testing.assert_allclose(g['params'], t['params'], atol=1e-4)  # the same grasp
 
 
 def test_cell_refuses_unknown_objects():

@@ -1,9 +1,16 @@
-"""The one ``main`` of a fourpin node: init, spin, clean shutdown (as in ros2/demos)."""
+"""
+The one ``main`` of a fourpin node, and the one way its services answer.
+
+``run_node``: init, spin, clean shutdown (as in ros2/demos); ``serve``: success and a
+message, never an exception.
+"""
 
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable
+from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -48,3 +55,22 @@ def run_node(make: Callable[[], Node], name: str, args: list[str] | None = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def serve(node: Node, name: str, work: Callable[[], str], res: Any) -> Any:
+    """
+    Answer a service request with ``work()``: success true and its message.
+
+    A ValueError (a bad request) answers success false with the reason; any other error
+    answers success false too (logged with its traceback): the node keeps serving.
+    """
+    try:
+        res.message = work()
+        res.success = True
+    except ValueError as e:
+        res.success, res.message = False, str(e)
+        node.get_logger().warn(f'{name}: {e}')
+    except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
+        res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
+        node.get_logger().error(f'{name}: {traceback.format_exc()}')
+    return res

@@ -9,18 +9,18 @@ camera; re-rendered only when the joints or the object moved) and ``/joint_state
 six UR5e joints, then the gripper's) at their own rates, and ``/clock``; header stamps
 come from the node's clock (the simulated time with ``use_sim_time``). Follows
 ``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
-driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object`` and ``/sim/disturb``
-(a push, or with ``certify`` the certification of the grasp: ``GraspCell.certify``).
-The current object's name is latched on ``/sim/object``.
+driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object``, ``/sim/disturb``
+(a random or an exact push, or with ``certify`` the certification of the grasp:
+``GraspCell.certify``) and ``/sim/grasp_state`` (which pins touch, the object in {G}):
+what grasp_node's grasp sequence needs of a simulated cell. The current object's name is
+latched on ``/sim/object``. Names are relative (shown here in the root namespace).
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import threading
 import time
-import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -33,7 +33,7 @@ from fourpin_ros.conversions import (
     polygon_key,
     polygon_to_msg,
 )
-from fourpin_ros.node import run_node
+from fourpin_ros.node import run_node, serve
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -45,11 +45,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from fourpin import kinematics, random_objects, shapes
 from fourpin import polygon as fp_polygon
+from fourpin.forces import Push, random_push
 from fourpin.gripper import GripperParams
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.objects import frame_pose
 from fourpin_msgs.msg import GripperCommand
-from fourpin_msgs.srv import Disturb, SpawnObject
+from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
 
 CAMERA_FRAME = 'camera_link'
 SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
@@ -141,6 +142,7 @@ class SimNode(Node):
                                  self._on_gripper, 10)
         self.create_service(SpawnObject, 'sim/spawn_object', self._on_spawn)
         self.create_service(Disturb, 'sim/disturb', self._on_disturb)
+        self.create_service(GraspState, 'sim/grasp_state', self._on_grasp_state)
 
         cam = self.cell.camera_model()
         self._info = camera_info_msg(cam.K, cam.width, cam.height, frame_id=CAMERA_FRAME)
@@ -262,11 +264,11 @@ class SimNode(Node):
 
     def _on_gripper(self, msg: GripperCommand) -> None:
         try:
-            GripperParams(msg.p1, msg.p2, msg.q, msg.r).validate()
+            params = GripperParams(msg.p1, msg.p2, msg.q, msg.r)
+            params.validate()
             if not math.isfinite(msg.max_effort):
                 raise ValueError(f'max_effort is not finite: {msg.max_effort}')
-            effort = msg.max_effort if msg.max_effort > 0 else None
-            self.cell.command_gripper(msg.p1, msg.p2, msg.q, msg.r, effort)
+            self.cell.command_gripper(params, msg.max_effort if msg.max_effort > 0 else None)
         except ValueError as e:
             self.get_logger().warn(f'rejected gripper command: {e}')
 
@@ -274,6 +276,8 @@ class SimNode(Node):
     def _on_spawn(self, req: SpawnObject.Request,
                   res: SpawnObject.Response) -> SpawnObject.Response:
         def work() -> str:
+            if req.reset_robot:
+                self.cell.reset()
             if req.shape and req.polygon.points:
                 raise ValueError('give a shape or a polygon, not both')
             if req.shape:
@@ -315,28 +319,39 @@ class SimNode(Node):
         def work() -> str:
             if req.certify:
                 return certify()
-            lo, hi, dur = req.force_min, req.force_max, req.duration
-            if not all(math.isfinite(v) for v in (lo, hi, dur)):
-                raise ValueError('force_min, force_max and duration must be finite')
-            if not 0.0 <= lo <= hi <= 100.0:
-                raise ValueError(f'need 0 <= force_min <= force_max <= 100 N, got {lo}, {hi}')
-            if not 0.0 < dur <= 60.0:
+            dur = req.duration
+            if not (math.isfinite(dur) and 0.0 < dur <= 60.0):
                 raise ValueError(f'duration must be in (0, 60] s, got {dur}')
-            self._check_grasped()
-            rng = np.random.default_rng(req.seed)
-            res.force = float(copy.deepcopy(rng).uniform(lo, hi))  # the cell draws it first
-            before = self.cell.object_pose_in_gripper()
-            held = self.cell.disturb((lo, hi), rng, dur)
-            after = self.cell.object_pose_in_gripper()
-            res.displacement = float(np.hypot(*(after[:2] - before[:2])))
-            res.rotation = float(abs((after[2] - before[2] + np.pi) % (2 * np.pi) - np.pi))
-            res.held = bool(held and self._lifted_by() >= LIFTED)
+            if req.exact:
+                push = Push(vector(req.force_vector, 'force_vector', 100.0),
+                            vector(req.offset, 'offset', 0.1))
+                if self.cell.object is None:
+                    raise ValueError('no object spawned')
+            else:
+                lo, hi = req.force_min, req.force_max
+                if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi <= 100.0):
+                    raise ValueError(f'need 0 <= force_min <= force_max <= 100 N, got {lo}, {hi}')
+                self._check_grasped()
+                push = random_push(np.random.default_rng(req.seed), (lo, hi))
+            res.force = float(np.linalg.norm(push.force))
+            res.displacement, res.rotation = self.cell.push(push, dur)
+            d = self.cell.cfg['disturbance']
+            res.held = bool(res.displacement < float(d['threshold_position'])
+                            and res.rotation < float(d['threshold_angle'])
+                            and self._lifted_by() >= LIFTED)
             return (f'held={res.held} after {res.force:.2f} N for {dur:g} s: moved '
                     f'{1e3 * res.displacement:.2f} mm, {math.degrees(res.rotation):.2f} deg')
 
+        def vector(v: Any, name: str, limit: float) -> np.ndarray:
+            out = np.array([v.x, v.y, 0.0])  # planar: z is not used
+            if not (np.all(np.isfinite(out)) and np.linalg.norm(out) <= limit):
+                raise ValueError(f'{name} must be finite and at most {limit:g} long, got '
+                                 f'({v.x}, {v.y})')
+            return out
+
         def certify() -> str:
             self._check_grasped()
-            c = self.cell.certify(np.random.default_rng(req.seed))
+            c = self.cell.certify(tuple(req.seed_sequence) or req.seed)
             res.held, res.form_closure = bool(c.certified), bool(c.form_closure)
             res.force = float(self.cell.cfg['certification']['force'])
             res.displacement = max((p.displacement for p in c.pushes), default=0.0)
@@ -346,6 +361,18 @@ class SimNode(Node):
                     f'moved up to {1e3 * res.displacement:.2f} mm, '
                     f'{math.degrees(res.rotation):.2f} deg')
         return self._serve('sim/disturb', work, res)
+
+    def _on_grasp_state(self, req: GraspState.Request,
+                        res: GraspState.Response) -> GraspState.Response:
+        def work() -> str:
+            if self.cell.object is None:
+                raise ValueError('no object spawned')
+            contacts, pose, height, q = self.cell.touch()
+            res.contacts = list(contacts)
+            res.x, res.y, res.gamma = (float(v) for v in pose)
+            res.height, res.q = height, q
+            return f'{sum(contacts)} of 4 pins touch the object'
+        return self._serve('sim/grasp_state', work, res)
 
     def _check_grasped(self) -> None:
         """Raise ValueError unless an object is lifted in the gripper."""
@@ -357,16 +384,8 @@ class SimNode(Node):
                              'above the table')
 
     def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
-        """Run a request: success + message, or success false + the reason; never raise."""
-        try:
-            res.message = work()
-            res.success = True
-        except ValueError as e:
-            res.success, res.message = False, str(e)
-            self.get_logger().warn(f'{name}: {e}')
-        except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
-            res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
-            self.get_logger().error(f'{name}: {traceback.format_exc()}')
+        """Run a request (``fourpin_ros.node.serve``); then resync the physics clock."""
+        serve(self, name, work, res)
         self._sample_joints()
         self._resync()
         return res

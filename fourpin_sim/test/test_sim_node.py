@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 from fourpin_ros.conversions import msg_to_image, msg_to_polygon, polygon_to_msg
 from fourpin_ros.processes import ClientGraph
+from geometry_msgs.msg import Vector3
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fourpin import kinematics
+from fourpin import config, kinematics
 from fourpin import polygon as fp_polygon
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
 from fourpin.vision.camera import CameraModel
 from fourpin_msgs.msg import GripperCommand
-from fourpin_msgs.srv import Disturb, SpawnObject
+from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
 
 DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '100')) % 232
 CAMERA_RATE = 10.0  # Hz
@@ -176,3 +177,37 @@ def test_gripper_follows_commands_and_ignores_bad_ones(graph):
     graph.gripper.publish(GripperCommand(p1=math.nan, p2=0.05, q=q_open, r=0.01))
     graph.spin_until(lambda: False, 1.0)
     assert reached()
+
+
+def test_grasp_state_and_an_exact_push_of_an_object_on_the_table(graph):
+    """sim/grasp_state puts the object in {G}; an exact push moves it along its force."""
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        shape='cube', x=0.45, y=0.05, yaw=0.3, reset_robot=True))
+    assert res.success, res.message
+    arm = kinematics.ArmModel.from_config()
+    home = np.asarray(config.load('sim')['arm']['home'], float)
+    assert graph.spin_until(lambda: np.abs(graph.joint_positions(kinematics.JOINT_NAMES)
+                                           - home).max() < 1e-3, 10.0)   # reset to home
+    state = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
+    assert state.success and not any(state.contacts), state.message
+    in_g = np.linalg.inv(arm.gripper_pose(home)) @ np.array([0.45, 0.05, state.height, 1.0])
+    np.testing.assert_allclose([state.x, state.y], in_g[:2], atol=2e-3)
+    push = graph.call(Disturb, '/sim/disturb', Disturb.Request(
+        exact=True, duration=0.5, force_vector=Vector3(x=5.0)))
+    assert push.success and not push.held, push.message   # slid along the table: not held
+    assert push.force == pytest.approx(5.0) and push.displacement > 1e-3
+    after = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
+    moved = np.linalg.inv(arm.gripper_pose(home))[:3, :3] @ np.array([1.0, 0.0, 0.0])
+    assert np.dot([after.x - state.x, after.y - state.y], moved[:2]) > 1e-3  # along +x_W
+
+
+@pytest.mark.parametrize('request_fields, reason', [
+    ({'force_vector': Vector3(x=math.nan)}, 'force_vector'),
+    ({'force_vector': Vector3(x=200.0)}, 'force_vector'),
+    ({'offset': Vector3(y=0.5)}, 'offset'),
+])
+def test_bad_exact_pushes_are_refused(graph, request_fields, reason):
+    """An exact push with a non-finite or too large vector answers success false."""
+    res = graph.call(Disturb, '/sim/disturb',
+                     Disturb.Request(exact=True, duration=1.0, **request_fields))
+    assert not res.success and reason in res.message

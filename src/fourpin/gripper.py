@@ -126,3 +126,12 @@ def params_from_joints(j: np.ndarray) -> GripperParams:
     x1, x2, x3, x4 = j[2:]
     return GripperParams(p1=x2 - x1, p2=x4 - x3, q=j[0] + j[1],
                          r=(x1 + x2) / 2 - (x3 + x4) / 2)
+
+
+def open_params(p1: float | None = None, p2: float | None = None, r: float | None = None,
+                spec: GripperSpec | None = None) -> GripperParams:
+    """(p1, p2, q_max, r): palms fully open (defaults: mid spreads, r = 0), metres."""
+    rg = (spec or default_spec()).ranges
+    mid = (rg["p1"][0] + rg["p1"][1]) / 2
+    return GripperParams(mid if p1 is None else p1, mid if p2 is None else p2, rg["q"][1],
+                         0.0 if r is None else r)

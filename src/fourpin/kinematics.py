@@ -213,3 +213,57 @@ class Trajectory:
         dt = np.diff(t)
         v = np.abs(np.diff(p, axis=0))
         return bool(np.all(v <= MAX_VELOCITY * np.maximum(dt, 1e-12)[:, None] + 1e-9))
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """Where the UR5e stands and what it carries: its base pose ``base`` = T_W0 and the
+    flange -> gripper frame offset ``flange_to_g`` (4, 4, m), and ``joint_speed`` (rad/s)
+    of planned joint moves; ``config/sim.yaml`` ``arm`` and ``gripper.housing_height``."""
+
+    base: np.ndarray
+    flange_to_g: np.ndarray
+    joint_speed: float
+
+    @classmethod
+    def from_config(cls, sim_cfg: dict | None = None) -> ArmModel:
+        """The cell's arm from ``config/sim.yaml`` (or ``sim_cfg`` of the same layout)."""
+        from fourpin import config
+        from fourpin.frames import rot_z, translation
+
+        cfg = sim_cfg or config.load("sim")
+        arm = cfg["arm"]
+        base = translation(*(float(v) for v in arm["base_xyz"])) @ rot_z(float(arm["base_yaw"]))
+        return cls(base, translation(0.0, 0.0, float(cfg["gripper"]["housing_height"])),
+                   float(arm["max_joint_speed"]))
+
+    def gripper_pose(self, q: np.ndarray) -> np.ndarray:
+        """T_WG (4, 4) of the gripper frame at joint angles ``q`` (6,) rad."""
+        return self.base @ forward_kinematics(q) @ self.flange_to_g
+
+    def ik(self, t_wg: np.ndarray, seed: np.ndarray) -> np.ndarray:
+        """Joint angles (6,) putting the gripper frame at world pose ``t_wg``, nearest ``seed``."""
+        t_w6 = t_wg @ np.linalg.inv(self.flange_to_g)
+        return inverse_kinematics(np.linalg.inv(self.base) @ t_w6, seed)
+
+    def motion(self, q0: np.ndarray, start: np.ndarray, goal: np.ndarray,
+               straight: bool = False, speed: float | None = None) -> Trajectory:
+        """The trajectory moving {G} from world pose ``start`` (the arm at ``q0``) to ``goal``.
+
+        ``straight``: a Cartesian line, IK every 1 cm, at ``speed`` m/s (default 0.1: the
+        approach and the lift); otherwise a joint-space move whose fastest joint runs at
+        ``speed`` rad/s (default ``joint_speed``).
+        """
+        q0 = np.asarray(q0, float)
+        if not straight:
+            return Trajectory.linear(q0, self.ik(goal, q0), speed or self.joint_speed)
+        p0 = start[:3, 3]
+        n = max(2, int(np.ceil(np.linalg.norm(goal[:3, 3] - p0) / 0.01)) + 1)
+        qs, seed = [], q0
+        for s in np.linspace(0, 1, n)[1:]:
+            t = goal.copy()
+            t[:3, 3] = p0 + s * (goal[:3, 3] - p0)
+            seed = self.ik(t, seed)
+            qs.append(seed)
+        duration = max(np.linalg.norm(goal[:3, 3] - p0) / (speed or 0.1), 0.05)
+        return Trajectory(np.linspace(0, duration, n)[1:], np.array(qs))

@@ -37,3 +37,11 @@ def deviation(pose: Sequence[float], ref: Sequence[float]) -> tuple[float, float
     """(planar distance m, |angle difference| rad) between two poses (x, y, theta)."""
     dg = wrap_angle(float(pose[2]) - float(ref[2]))
     return float(np.hypot(pose[0] - ref[0], pose[1] - ref[1])), float(abs(dg))
+
+
+def uniform_pose(rng: np.random.Generator, area: dict[str, Sequence[float]]
+                 ) -> tuple[float, float, float]:
+    """A pose uniform in the box ``area`` ({"x": [lo, hi], "y": ..., "gamma": ...}, m and
+    rad; e.g. ``objects.spawn_area`` of config/sim.yaml), drawn x, then y, then theta."""
+    return (float(rng.uniform(*area["x"])), float(rng.uniform(*area["y"])),
+            float(rng.uniform(*area["gamma"])))

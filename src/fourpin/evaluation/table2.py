@@ -1,37 +1,16 @@
 """Table 2 of the paper: ``fourpin table2 [--objects N] [--trials K] --method planner|policy``.
 
-Each of ``N`` held-out random objects (``random_objects.test_set``, default 100) gets ``K``
-trials (default 5) in the PyBullet cell (:class:`fourpin.sim.cell.GraspCell`), the same
-sequence as the ROS ``grasp_node``:
-
-1. the object is spawned at a seeded random pose in the workspace;
-2. **locate**: the gripper goes to a search pose ``search_height`` above the workspace
-   centre, the cross-section is recovered from the camera image and its centroid put in
-   {W};
-3. **view**: the camera goes ``view_distance`` (config/camera.yaml) above that centroid
-   and takes the top view the methods plan from;
-4. **plan**: ``planner``: the cross-section recovered from the view image
-   (:func:`fourpin.vision.contour.polygon_from_image`), then
-   :func:`fourpin.planner.plan` (timed); ``policy``: image in, grasp out by
-   :meth:`fourpin.learn.policy.GraspPolicy.plan` (timed). ``--contour true`` (planner
-   only, a diagnostic) skips steps 2-3 and plans on the object's true cross-section in
-   its own frame, separating the camera's error from the planner's and the physics';
-5. **execute**: :meth:`GraspCell.execute_grasp` (arm approach, p1/p2/r set, palms closed
-   with the force limit, contacts checked, lift);
-6. **hold**: no force for the disturbance duration (config/sim.yaml, 5 s); the object must
-   stay within the disturbance thresholds relative to {G} (2 mm, 2 deg): success
-   *without disturbance*;
-7. **disturb**: a constant planar force of ``--force`` N (default exactly 5 N) in a random
-   direction for the same duration; still within the thresholds: success *with 5 N*;
-8. optionally (``--beyond F ...``), larger forces in increasing order, each in a fresh
-   random direction for the same duration, on the same grasp: the success-vs-disturbance
-   curve beyond the table's column (does not change the 5 N result).
-
-9. **certify** (after step 7, before the ``beyond`` forces; whenever the object stayed in
-   the hand through step 6): :meth:`GraspCell.certify` removes friction, carries the
-   object's weight and pushes 5 N at and off the centre of mass, and tests the closure of
-   the contacts reached (:mod:`fourpin.sim.push`): ``certified`` tells form from
-   friction, which holds ~12 N here.
+Each of ``N`` objects of a set (``--set``, default the held-out ``random_objects.test_set``)
+gets ``K`` trials (default 5) in the PyBullet cell (:class:`fourpin.sim.cell.GraspCell`):
+the object is spawned at a seeded random pose in the workspace, then the grasp sequence
+runs, :class:`fourpin.sequence.GraspSequence`, the same code that the ROS ``grasp_node``
+runs through the graph: locate, view, plan (timed), approach, close, lift, hold (no force,
+5 s: success *without disturbance*), push (exactly ``--force`` N, default 5, in a random
+planar direction for 5 s: success *with 5 N*), certify (form, not friction: the grasp
+closed again without friction, its weight carried, pushed 5 N at and off the centre of
+mass, and the closure of the contacts reached: ``certified``), then optionally
+(``--beyond F ...``) larger forces on the same grasp for the success-vs-disturbance curve.
+Thresholds: the object's pose in {G} moves < 2 mm and < 2 deg (config/sim.yaml).
 
 Success requires all four pins to touch the object after the close (step 5): a grasp on
 fewer pins is not a form closure, whatever friction makes of it. The paper counts an
@@ -42,9 +21,9 @@ lifted and still, however many pins touch.
 
 ``--attempts N`` (default 1, one close per trial as in the paper) lets a trial re-grasp:
 after a close on which not all four pins touch, the gripper opens where it is
-(:meth:`GraspCell.release`), backs off and the trial goes back to step 2 (locate, view,
-plan again), up to N closes; the last close is lifted whatever its contacts. The policy
-then sees the object in a turned canonical frame (``REGRASP_TURNS``: its other end
+(:meth:`GraspSequence.release`), backs off and the trial locates, views and plans again,
+up to N closes; the last close is lifted whatever its contacts. The policy
+then sees the object in a turned canonical frame (``fourpin.methods.REGRASP_TURNS``: its other end
 first), as the same view would give the same failed grasp again.
 
 Methods: ``planner`` (the synthetic planner on the camera's contour), ``policy`` (the
@@ -54,7 +33,7 @@ alone, as in the paper). Objects come from ``--set`` (:func:`fourpin.random_obje
 ``test`` by default; ``validation`` for choosing settings; ``test2``, ``family:<name>``).
 
 Trial seeds are ``(seed, object, trial)``, so all methods see the same object poses and
-forces. Planning time is the mean wall time of step 4's timed call. The result prints
+forces. Planning time is the mean wall time of the plan's timed call. The result prints
 beside the paper's rows; ``--json`` prints one JSON object with ``success_rate``,
 ``success_rate_5n``, ``success_rate_certified`` and ``planning_time_s`` (the contract),
 plus ``policy_sha256`` for the learned methods and the ``command``; ``--out`` also writes
@@ -72,27 +51,16 @@ import platform
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, fields
 from multiprocessing import get_context
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from fourpin.planar import deviation, inverse
-
-if TYPE_CHECKING:
-    from fourpin.sim.push import Certification
-
-METHODS = ("planner", "policy", "plain_policy")
-POLICY_METHODS = ("policy", "plain_policy")
-CONTOURS = ("camera", "true")
-SEARCH_HEIGHT = 0.45  # m, {G} above the table in the locating view (sees the whole workspace)
-# rad, turn of the policy's canonical frame per attempt: a re-grasp of the same view
-# repeats a failed close (measured on the rig: 600 unseen objects, 86.0 % in one close,
-# 92.5 % in two with the turned view, 94.5 % in three)
-REGRASP_TURNS = (0.0, np.pi, 0.1)
+from fourpin.methods import METHODS, POLICY_METHODS
+from fourpin.sequence import Trial
 
 # Table 2 of the paper: rates as fractions, planning time in s.
 PAPER_ROWS: dict[str, dict[str, Any]] = {
@@ -105,203 +73,41 @@ PAPER_ROWS: dict[str, dict[str, Any]] = {
 }
 
 
-@dataclass(frozen=True)
-class Trial:
-    """Outcome of one Table 2 trial (times in s)."""
-
-    object: int
-    trial: int
-    planned: bool              # the method produced a grasp
-    grasped: bool              # execute_grasp: all pins touched, lifted, held in the lift
-    held: bool                 # ... and held still without force (success, no disturbance)
-    held_5n: bool              # ... and held under the disturbance force
-    held_beyond: tuple[bool, ...]  # ... and held under each larger ``beyond`` force
-    # the paper's criterion: lifted and held still (without force / under it), however
-    # many pins touch; for a four-pin grasp the same as held / held_5n
-    held_any: bool
-    held_5n_any: bool
-    attempts: int              # closes made (> 1 only with re-grasps: ``--attempts``)
-    planning_time_s: float
-    drift: tuple[tuple[float, float], ...]  # (m, rad) object motion in {G}: hold, 5 N, ...
-    failure: str               # "" on full success, else the first stage that failed
-    message: str
-    # form, not friction (step 9): held without force, then frictionless pushes at and off
-    # the CoM held and the reached contacts are a form closure; only for held_any grasps
-    certified: bool = False
-    reached_closure: bool = False
-    certify_drift: tuple[tuple[float, float], ...] = ()  # (m, rad) after each push
-    source: str = ""           # where the grasp came from: planner, aimed or plain (policy)
-    depth: float = 0.0         # m, its valley's depth bound (0: plain, no valley)
-
-
 class Runner:
-    """One cell (and, for ``policy``, one loaded policy) that runs trials."""
+    """One cell (and, for the policy methods, one loaded policy) that runs trials."""
 
     def __init__(self, method: str, policy_path: str | None = None,
-                 contour: str = "camera", attempts: int = 1) -> None:
-        """Build the cell; load the policy (``models/policy.zip`` by default) if needed.
-
-        ``contour`` ("camera" or "true") is what the planner plans on; ``attempts`` the
-        closes a trial may make (module docstring).
-        """
+                 attempts: int = 1) -> None:
+        """Build the cell; load the policy (``models/policy.zip`` by default) if needed;
+        ``attempts``: the closes a trial may make (module docstring)."""
+        from fourpin.methods import GraspMethod
+        from fourpin.sequence import GraspSequence
         from fourpin.sim.cell import GraspCell
 
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-        if contour not in CONTOURS or (contour == "true" and method != "planner"):
-            raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the "
-                             f"planner), got {contour!r} for {method!r}")
         if attempts < 1:
             raise ValueError(f"attempts must be >= 1, got {attempts}")
-        self.method, self.contour, self.attempts = method, contour, int(attempts)
-        self.policy = None
+        policy = None
         if method in POLICY_METHODS:
             from fourpin.learn.policy import GraspPolicy
 
-            self.policy = GraspPolicy.load(policy_path)
+            policy = GraspPolicy.load(policy_path)
         self.cell = GraspCell()
-
-    def _locate(self) -> np.ndarray:
-        """World (x, y) of the object's area centroid, from the high search view."""
-        from fourpin import polygon as P
-        from fourpin.frames import FLIP_X, translation
-        from fourpin.vision.contour import polygon_from_image
-
-        cell = self.cell
-        area = cell.cfg["objects"]["spawn_area"]
-        top = float(cell.world.objects_cfg["height"])
-        cell.gripper.command(cell.open_params())
-        cell.move_gripper(translation(float(np.mean(area["x"])), float(np.mean(area["y"])),
-                                      SEARCH_HEIGHT) @ FLIP_X)
-        depth = SEARCH_HEIGHT - top
-        poly = polygon_from_image(cell.camera_image(), cell.camera_model(), depth=depth)
-        c = P.centroid(poly)
-        return (cell.gripper_pose() @ np.array([c[0], c[1], depth, 1.0]))[:2]
-
-    def _plan(self, rgb: np.ndarray, attempt: int = 0
-              ) -> tuple[Any, tuple[float, float, float], float, str, float] | None:
-        """(params, object-frame pose in {G}, planning time s, source: "planner" or the
-        policy's ``PolicyGrasp.source``, valley depth m) for the view image, or None.
-
-        The returned pose is that of the view frame (``GraspCell.view_frame``) in {G}. A
-        re-grasp (``attempt`` > 0) of the policy sees the object turned by
-        ``REGRASP_TURNS`` (the planner plans the same way again).
-        """
-        if self.method == "planner":
-            from fourpin.vision.contour import polygon_from_image
-
-            return _plan_polygon(polygon_from_image(rgb, self.cell.camera_model()))
-        g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)],
-                             aim=self.method == "policy")
-        return (g.params, inverse(g.grasp_in_view), float(g.planning_time_s), g.source,
-                g.depth)
+        self.method = GraspMethod(method, policy, self.cell.camera_model())
+        self.sequence = GraspSequence(self.cell, self.method, attempts)
 
     def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
               beyond: tuple[float, ...] = ()) -> Trial:
-        """Run trial ``k`` of object ``index`` (polygon ``poly``) with ``force`` N, then
-        the ``beyond`` forces (N, increasing)."""
-        cell = self.cell
-        cell.reset()
-        cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
-        forces = np.random.default_rng([seed, index, k, 1])
-        drift: list[tuple[float, float]] = []
-
-        def push(f: float) -> bool:
-            """Disturb with exactly ``f`` N; record the object's motion in {G}."""
-            before = cell.object_pose_in_gripper()
-            held = cell.disturb(force_range=(f, f), rng=forces)
-            drift.append(deviation(cell.object_pose_in_gripper(), before))
-            return held
-
-        def certify() -> Certification:
-            return cell.certify(np.random.default_rng([seed, index, k, 2]))
-
-        def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
-                 grasped: bool = False, held: bool = False, held_any: bool = False,
-                 held_5n_any: bool = False, cert: Certification | None = None) -> Trial:
-            return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond),
-                         held_any, held_5n_any, max(len(times), 1), t, tuple(drift), stage,
-                         msg, *_certified(cert), source=source, depth=depth)
-
-        source, depth = "", 0.0
-
-        times: list[float] = []
-        for attempt in range(self.attempts):
-            if attempt:                       # the last close missed a pin: open, back off
-                cell.release()
-            try:
-                planned, frame = self._view_and_plan(poly, attempt)
-            except ValueError as e:           # no object seen / invalid recovered contour
-                return fail("vision", str(e))
-            if planned is None:
-                return fail("no_grasp", "the planner found no form-closure grasp")
-            params, pose, dt, source, depth = planned
-            times.append(dt)
-            dt = float(np.mean(times))
-            last = attempt == self.attempts - 1
-            try:
-                out = cell.execute_grasp(params, pose, frame, lift_failed=last)
-            except ValueError as e:           # unreachable or out-of-range grasp
-                return fail("execute", str(e), dt, planned=True)
-            if all(out.contacts):
-                break
-        if not out.success:
-            stage = ("contacts" if not all(out.contacts) else
-                     "lift" if not out.lifted else "slip")
-            # in the hand on fewer than four pins: still scored by the paper's criterion
-            held_any = out.in_hand and push(0.0)
-            held_5n_any = held_any and push(force)
-            return fail(stage, out.message, dt, planned=True, held_any=held_any,
-                        held_5n_any=held_5n_any, cert=certify() if held_any else None)
-        if not push(0.0):
-            return fail("hold", "moved without force", dt, planned=True, grasped=True)
-        if not push(force):
-            return fail("disturbance", f"moved under {force:g} N", dt, planned=True,
-                        grasped=True, held=True, held_any=True, cert=certify())
-        cert = certify()
-        held_beyond, still = [], True
-        for f in beyond:
-            still = still and push(f)
-            held_beyond.append(still)
-        return Trial(index, k, True, True, True, True, tuple(held_beyond), True, True,
-                     len(times), dt, tuple(drift), "", out.message, *_certified(cert), source,
-                     depth)
-
-    def _view_and_plan(self, poly: np.ndarray, attempt: int
-                       ) -> tuple[tuple[Any, tuple[float, float, float], float, str, float]
-                                  | None,
-                                  np.ndarray | None]:
-        """(the plan of :meth:`_plan` or None, the world frame its pose refers to): from
-        the camera, or (``contour`` "true") from ``poly`` in the object's own frame (None:
-        where the object is when the grasp is executed). ValueError when vision fails."""
-        if self.contour == "true":
-            return _plan_polygon(poly), None
-        self.cell.move_to_view(*self._locate())
-        return self._plan(self.cell.camera_image(), attempt), self.cell.view_frame()
+        """Spawn object ``index`` (polygon ``poly``) at trial ``k``'s seeded pose and run
+        the grasp sequence with ``force`` N, then the ``beyond`` forces (N, increasing)."""
+        self.cell.reset()
+        self.cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
+        return self.sequence.trial(index, k, seed, force, beyond)
 
     def close(self) -> None:
         """Release the cell."""
         self.cell.close()
-
-
-def _plan_polygon(poly: np.ndarray
-                  ) -> tuple[Any, tuple[float, float, float], float, str, float] | None:
-    """(params, pose of the polygon's frame in {G}, planning time s, "planner", valley
-    depth m) of the synthetic planner's grasp of ``poly``, or None when it finds none."""
-    from fourpin.planner import plan
-
-    t0 = time.perf_counter()
-    g = plan(poly)
-    dt = time.perf_counter() - t0
-    return None if g is None else (g.params, g.pose, dt, "planner", g.depth)
-
-
-def _certified(cert: Certification | None) -> tuple[bool, bool, tuple[tuple[float, float], ...]]:
-    """(certified, reached closure, drift per push) of a certification, or of none."""
-    if cert is None:
-        return False, False, ()
-    return (cert.certified, cert.form_closure,
-            tuple((p.displacement, p.rotation) for p in cert.pushes))
 
 
 def command_line() -> str:
@@ -316,13 +122,13 @@ def command_line() -> str:
 _RUNNER: Runner | None = None
 
 
-def _init_worker(method: str, policy_path: str | None, contour: str, attempts: int) -> None:
+def _init_worker(method: str, policy_path: str | None, attempts: int) -> None:
     global _RUNNER
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
-    _RUNNER = Runner(method, policy_path, contour, attempts)
+    _RUNNER = Runner(method, policy_path, attempts)
 
 
 def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: int,
@@ -334,9 +140,9 @@ def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: 
 
 def _trial_from_json(d: dict[str, Any]) -> Trial:
     """A :class:`Trial` back from its ``asdict`` JSON."""
-    d = dict(d, held_beyond=tuple(d["held_beyond"]), drift=tuple(map(tuple, d["drift"])),
+    d = dict(d, drift=tuple(map(tuple, d["drift"])),
              certify_drift=tuple(map(tuple, d["certify_drift"])))
-    return Trial(**d)
+    return Trial(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 def fingerprint(method: str, policy_path: str | None = None) -> str:
@@ -403,7 +209,7 @@ class Journal:
 
 def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: float = 5.0,
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
-        beyond: tuple[float, ...] = (), contour: str = "camera",
+        beyond: tuple[float, ...] = (),
         journal: Path | None = None, attempts: int = 1,
         object_set: str = "test") -> dict[str, Any]:
     """Run Table 2 for ``method`` on the first ``objects`` of ``object_set``; return the
@@ -415,9 +221,6 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if contour not in CONTOURS or (contour == "true" and method != "planner"):
-        raise ValueError(f"contour must be one of {CONTOURS} ('true' only for the planner), "
-                         f"got {contour!r}")
     if objects < 1 or objects > 1000 or trials < 1:
         raise ValueError(f"need 1 <= objects <= 1000 and trials >= 1, got {objects}, {trials}")
     if not np.isfinite(force) or force < 0:
@@ -435,7 +238,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
 
     polys = random_objects.object_set(object_set, objects)   # ValueError for a bad name
     settings = {"method": method, "seed": seed, "force_n": force, "beyond": list(beyond),
-                "contour": contour, "policy": policy_path, "attempts": attempts,
+                "policy": policy_path, "attempts": attempts,
                 "object_set": object_set, "fingerprint": fingerprint(method, policy_path)}
     log = Journal(journal, settings) if journal is not None else None
     results = {} if log is None else {i: t[:trials] for i, t in log.done.items() if i < objects}
@@ -455,7 +258,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         return polys[i], i, len(results.get(i, [])), trials, seed, force, beyond
 
     if workers == 1 and todo:
-        _init_worker(method, policy_path, contour, attempts)
+        _init_worker(method, policy_path, attempts)
         try:
             for i in todo:
                 finished(i, _object_trials(*job(i)))
@@ -464,7 +267,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     elif todo:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
                                  initializer=_init_worker,
-                                 initargs=(method, policy_path, contour, attempts)) as pool:
+                                 initargs=(method, policy_path, attempts)) as pool:
             futures = {pool.submit(_object_trials, *job(i)): i for i in todo}
             for f in as_completed(futures):
                 finished(futures[f], f.result())
@@ -472,7 +275,6 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     flat = [t for i in sorted(results) for t in results[i]]
     res = summarise(method, flat, objects, trials, seed, force, workers,
                     time.monotonic() - t0, beyond)
-    res["contour"] = contour if method == "planner" else "camera"
     res["attempts"] = attempts
     res["object_set"] = object_set
     if random_objects.family_of(object_set, 0) is not None:
@@ -545,7 +347,7 @@ def format_table(res: dict[str, Any]) -> str:
     for name, p in res["paper"].items():
         lines.append(row(name, p["objects"], p["grasps"], p["success"], p["success_5n"],
                          p["planning_time_s"]))
-    name = res["method"] + (" (true contour)" if res.get("contour") == "true" else "")
+    name = res["method"]
     if res.get("attempts", 1) > 1:
         name += f", <= {res['attempts']} closes"
     lines.append(row(f"ours: {name}", res["objects"], res["grasps"],
@@ -567,7 +369,7 @@ def _cmd_table2(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
-              args.policy, not args.no_progress, tuple(args.beyond), args.contour, journal,
+              args.policy, not args.no_progress, tuple(args.beyond), journal,
               args.attempts, args.set)
     res["command"] = command_line()
     if out is not None:
@@ -604,9 +406,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
     p.add_argument("--policy", help="policy zip for the policy methods (default "
                                     "models/policy.zip)")
-    p.add_argument("--contour", choices=CONTOURS, default="camera",
-                   help="planner input: the camera's recovered contour (default) or the "
-                        "true cross-section (diagnostic)")
     p.add_argument("--out", help="also write the JSON object to this file; finished objects "
                                  "go to FILE.partial.jsonl as they finish and a rerun of "
                                  "the same command resumes from it")

@@ -40,6 +40,7 @@ import pybullet as pb
 
 from fourpin import polygon as P
 from fourpin.closure import pins_form_closure
+from fourpin.forces import Certification, random_push
 from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.gripper import GripperParams, default_spec, pins_from_params
 from fourpin.planar import deviation
@@ -52,7 +53,7 @@ from fourpin.sim.objects import (
     pose_in_frame,
     set_frame_pose,
 )
-from fourpin.sim.push import Certification, apply_push, certify_pushes, random_push
+from fourpin.sim.push import apply_push, certify_pushes
 from fourpin.sim.pybullet_world import World, pose_to_pb
 
 FRICTION_MODES = ("normal", "near_zero")

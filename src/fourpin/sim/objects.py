@@ -30,6 +30,7 @@ import pybullet as pb
 from fourpin import mesh
 from fourpin import polygon as P
 from fourpin.frames import FLIP_X, rot_z, translation
+from fourpin.planar import uniform_pose
 from fourpin.sim.pybullet_world import World, pose_to_pb
 
 VISUAL_SLAB = 0.001  # m, thickness of the drawn top face
@@ -110,9 +111,7 @@ class ObjectFactory:
 
     def random_pose(self, rng: np.random.Generator) -> tuple[float, float, float]:
         """A planar world pose uniform in ``objects.spawn_area`` (m, m, rad)."""
-        a = self.world.cfg["objects"]["spawn_area"]
-        return (float(rng.uniform(*a["x"])), float(rng.uniform(*a["y"])),
-                float(rng.uniform(*a["gamma"])))
+        return uniform_pose(rng, self.world.cfg["objects"]["spawn_area"])
 
     def remove(self, obj: SimObject) -> None:
         """Delete the object's body from the world."""
