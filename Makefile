@@ -1,7 +1,7 @@
 # fourpin: `make demo` (the main job) and `make test` (all tests) set up what they need.
 #   setup      the embedded environment (.venv, ROS 2 Jazzy wheels, colcon build): tools/bootstrap.sh
 #   demo       the grasping cell: `ros2 run fourpin_policy grasp_cell`
-#   test       setup + lint + pytest tests/ + colcon test of the ROS packages
+#   test       setup (+ the optional Ray extra) + lint + pytest tests/ + colcon test
 #   lint       ruff (the ROS packages' flake8/pep257 run under colcon test)
 #   bench      every bench/bench_*.py (each prints one JSON object)
 #   lock       rewrite constraints.txt from the current .venv
@@ -12,7 +12,7 @@ ENV := set +u; . ./env.sh; set -u;
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 PACKAGES := fourpin_msgs fourpin_ros fourpin_sim fourpin_gqs fourpin_policy
 
-.PHONY: setup demo test test-core test-ros lint bench lock clean distclean
+.PHONY: setup setup-ray demo test test-core test-ros lint bench lock clean distclean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -20,7 +20,12 @@ setup:
 demo: setup
 	@$(ENV) ros2 run fourpin_policy grasp_cell $(ARGS)
 
-test: setup lint test-core test-ros
+test: setup setup-ray lint test-core test-ros
+
+# The optional extra `ray` (--executor ray), at the version constraints.txt pins; idempotent.
+setup-ray: setup
+	@$(ENV) python -c 'import ray' 2>/dev/null || python -m pip install -q \
+	  --disable-pip-version-check -c constraints.txt -e '.[ray]'
 
 lint: setup
 	@$(ENV) ruff check src tests bench tools $(filter-out fourpin_msgs,$(PACKAGES))

@@ -42,11 +42,8 @@ def in_process(method: str, set_name: str, count: int, trials: int, seed: int) -
     polys = object_set(set_name, count)
     runner = table2.Runner(method)
     out, t0 = [], time.perf_counter()
-    try:
-        for i in tqdm(range(count), desc="in-process", file=sys.stderr):
-            out += [runner.trial(polys[i], i, k, seed, 5.0) for k in range(trials)]
-    finally:
-        runner.close()
+    for i in tqdm(range(count), desc="in-process", file=sys.stderr):
+        out += [runner.trial(polys[i], i, k, seed, 5.0) for k in range(trials)]
     wall = time.perf_counter() - t0
     return table2.summarise(method, out, count, trials, seed, 5.0, 1, wall)
 

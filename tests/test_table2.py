@@ -134,11 +134,7 @@ def test_policy_regrasps_after_a_close_that_misses_a_pin() -> None:
     from fourpin.random_objects import test_set
 
     # test object 96: the plain policy's first close misses a pin in all five trials
-    runner = table2.Runner("plain_policy", attempts=2)
-    try:
-        t = runner.trial(test_set(97)[96], 96, 2, 0, 5.0)
-    finally:
-        runner.close()
+    t = table2.Runner("plain_policy", attempts=2).trial(test_set(97)[96], 96, 2, 0, 5.0)
     assert t.attempts == 2 and t.planned
     assert t.held_5n <= t.held <= t.held_any
 

@@ -16,7 +16,8 @@ import pytest
 from action_msgs.msg import GoalStatus
 from fourpin_ros.processes import ClientGraph, spin_until_done
 from rclpy.action import ActionClient
-from sensor_msgs.msg import JointState
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image, JointState
 
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
@@ -162,6 +163,36 @@ def test_a_vanished_planning_service_is_a_clear_error(graph):
     spawn(graph, 'X', seed=6)
     status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
     assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+
+
+def test_a_camera_that_falls_silent_fails_the_grasp_naming_it(tmp_path):
+    """
+    The camera link drops mid-trial: the goal fails naming /camera/image_raw.
+
+    sim_node's images reach grasp_node through this test's relay (a link that can be cut);
+    the relay stops when the trial enters its view stage, which waits for a fresh image.
+    """
+    with ClientGraph.private(tmp_path, (DOMAIN + 2) % 232, 'test_camera') as g:
+        g.timeout = 120.0
+        g.procs.start('fourpin_sim', 'sim_node',
+                      [*SIM, '-r', 'camera/image_raw:=sim_camera/image_raw'])
+        g.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
+        g.procs.start('fourpin_policy', 'grasp_node', [*SIM_TIME, '-p', 'method:=planner'])
+        relay = g.node.create_publisher(Image, 'camera/image_raw', qos_profile_sensor_data)
+        link = {'up': True, 'cut': None}
+        g.node.create_subscription(Image, 'sim_camera/image_raw',
+                                   lambda m: link['up'] and relay.publish(m),
+                                   qos_profile_sensor_data)
+
+        def on_feedback(fb) -> None:
+            if fb.stage == 'view' and link['up']:
+                link['up'], link['cut'] = False, time.monotonic()
+        spawn(g, 'cube', seed=7)
+        status, res = g.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=on_feedback)
+        assert link['cut'] is not None, 'the trial never reached its view stage'
+        assert not res.success and '/camera/image_raw' in res.message, res.message
+        assert time.monotonic() - link['cut'] < 20.0   # far below the 60 s motion timeout
 
 
 def test_two_cells_in_their_namespaces_grasp_at_once(tmp_path):

@@ -143,12 +143,8 @@ def test_table2_through_the_graph_agrees_with_the_in_process_run(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads(out.stdout)
     assert res == json.loads((tmp_path / 'graph.json').read_text())
-    runner = table2.Runner('planner')
-    try:
-        local = table2.summarise('planner', [runner.trial(object_set('test', 1)[0], 0, 0, 0, 5.0)],
-                                 1, 1, 0, 5.0, 1, 0.0)
-    finally:
-        runner.close()
+    trial = table2.Runner('planner').trial(object_set('test', 1)[0], 0, 0, 0, 5.0)
+    local = table2.summarise('planner', [trial], 1, 1, 0, 5.0, 1, 0.0)
     assert set(local) <= set(res) and res['object_set'] == 'test'
     (g,), (t,) = res['per_trial'], json.loads(json.dumps(local['per_trial']))
     assert g['held_5n'] and g['certified'] and g['failure'] == '', g['message']

@@ -23,13 +23,15 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
+
+from fourpin.executors import add_arguments as add_executor_arguments
+from fourpin.executors import check as check_executor
+from fourpin.executors import run_jobs
 
 COLUMNS = ("none", "1n", "5n")
 COLUMN_TITLES = {"none": "No Disturbance", "1n": "1.0 N Disturbance", "5n": "5.0 N Disturbance"}
@@ -54,13 +56,13 @@ def plan_all(names: tuple[str, ...]) -> dict[str, Any]:
     return out
 
 
-def _run_shape(job: tuple[str, Any, int, int, str]) -> dict[str, Any]:
-    """All trials of one shape (a process-pool task): ``{column: [TrialResult json]}``."""
+def _run_shape(name: str, grasp: Any, trials: int, seed: int,
+               friction: str) -> dict[str, Any]:
+    """All trials of one shape (one executor job): ``{column: [TrialResult json]}``."""
     from fourpin import shapes
     from fourpin.shapes import NAMES
     from fourpin.sim.disturbance import DisturbanceRig
 
-    name, grasp, trials, seed, friction = job
     rig = DisturbanceRig(friction)
     ranges = rig.cfg["disturbance"]["ranges"]
     res: dict[str, list[dict[str, Any]]] = {}
@@ -78,11 +80,15 @@ def _run_shape(job: tuple[str, Any, int, int, str]) -> dict[str, Any]:
 
 
 def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int = 1,
-        progress: bool = True, names: tuple[str, ...] | None = None) -> dict[str, Any]:
+        progress: bool = True, names: tuple[str, ...] | None = None,
+        executor: str = "process", address: str | None = None) -> dict[str, Any]:
     """Run the experiment (on ``names``, default the paper's eight shapes); return the
-    JSON-ready result (see the module docstring)."""
+    JSON-ready result (see the module docstring). ``workers`` rigs run one shape at a time
+    on ``executor`` (:mod:`fourpin.executors`, with a Ray cluster's
+    ``address``)."""
     from fourpin.shapes import NAMES
 
+    check_executor(executor, workers, address)
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     names = NAMES if names is None else tuple(names)
@@ -94,15 +100,9 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
     bar = tqdm(total=len(jobs), desc=f"table1 ({friction})", unit="shape",
                disable=not progress)
     results: dict[str, dict[str, list[dict[str, Any]]]] = {}
-    if workers > 1:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            for job, res in zip(jobs, pool.map(_run_shape, jobs), strict=True):
-                results[job[0]] = res
-                bar.update()
-    else:
-        for job in jobs:
-            results[job[0]] = _run_shape(job)
-            bar.update()
+    for j, res in run_jobs(_run_shape, jobs, workers, executor, address):
+        results[jobs[j][0]] = res
+        bar.update()
     bar.close()
     rows = []
     for name in names:
@@ -126,7 +126,7 @@ def run(trials: int = 20, seed: int = 0, friction: str = "normal", workers: int 
     rate = {col: sum(r[col] for r in rows) / total for col in COLUMNS}
     cert = {col: sum(r[f"{col}_certified"] for r in rows) / total for col in COLUMNS}
     return {
-        "friction": friction, "trials": trials, "seed": seed,
+        "friction": friction, "trials": trials, "seed": seed, "executor": executor,
         "success_rate": rate["none"], "success_rate_1n": rate["1n"],
         "success_rate_5n": rate["5n"],
         "success_rate_overall": sum(rate.values()) / len(COLUMNS),
@@ -168,7 +168,11 @@ def format_table(res: dict[str, Any]) -> str:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    res = run(args.trials, args.seed, args.friction, args.workers, progress=True)
+    res = run(args.trials, args.seed, args.friction, args.workers, progress=True,
+              executor=args.executor, address=args.address)
+    from fourpin.evaluation.table2 import command_line
+
+    res["command"] = command_line()
     if args.out:
         Path(args.out).write_text(json.dumps(res, indent=1))
     print(json.dumps(res) if args.json else format_table(res))
@@ -183,7 +187,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--friction", choices=("normal", "near_zero"), default="normal",
                    help="near_zero: frictionless pins and table (holds by form alone)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1, help="parallel processes (one per shape)")
+    add_executor_arguments(p, "one shape")
     p.add_argument("--out", help="also write the JSON result to this file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd)

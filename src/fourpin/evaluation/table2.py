@@ -50,15 +50,16 @@ import os
 import platform
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, fields
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from fourpin.executors import add_arguments as add_executor_arguments
+from fourpin.executors import check as check_executor
+from fourpin.executors import run_jobs
 from fourpin.methods import METHODS, POLICY_METHODS
 from fourpin.sequence import Trial
 
@@ -74,15 +75,17 @@ PAPER_ROWS: dict[str, dict[str, Any]] = {
 
 
 class Runner:
-    """One cell (and, for the policy methods, one loaded policy) that runs trials."""
+    """The method (and, for the policy methods, one loaded policy) that runs trials, each
+    in a fresh cell: PyBullet's results depend on the history of its world, so a trial's
+    outcome depends on its seeds only, not on what ran before it in the process (which
+    worker, which executor, a resumed run)."""
 
     def __init__(self, method: str, policy_path: str | None = None,
                  attempts: int = 1) -> None:
-        """Build the cell; load the policy (``models/policy.zip`` by default) if needed;
-        ``attempts``: the closes a trial may make (module docstring)."""
+        """Load the policy (``models/policy.zip`` by default) if needed; ``attempts``: the
+        closes a trial may make (module docstring)."""
         from fourpin.methods import GraspMethod
-        from fourpin.sequence import GraspSequence
-        from fourpin.sim.cell import GraspCell
+        from fourpin.vision.camera import CameraModel
 
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -93,21 +96,24 @@ class Runner:
             from fourpin.learn.policy import GraspPolicy
 
             policy = GraspPolicy.load(policy_path)
-        self.cell = GraspCell()
-        self.method = GraspMethod(method, policy, self.cell.camera_model())
-        self.sequence = GraspSequence(self.cell, self.method, attempts)
+        self.method = GraspMethod(method, policy, CameraModel.from_config())
+        self.attempts = attempts
 
     def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
               beyond: tuple[float, ...] = ()) -> Trial:
-        """Spawn object ``index`` (polygon ``poly``) at trial ``k``'s seeded pose and run
-        the grasp sequence with ``force`` N, then the ``beyond`` forces (N, increasing)."""
-        self.cell.reset()
-        self.cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
-        return self.sequence.trial(index, k, seed, force, beyond)
+        """Spawn object ``index`` (polygon ``poly``) at trial ``k``'s seeded pose in a new
+        cell and run the grasp sequence with ``force`` N, then the ``beyond`` forces (N,
+        increasing)."""
+        from fourpin.sequence import GraspSequence
+        from fourpin.sim.cell import GraspCell
 
-    def close(self) -> None:
-        """Release the cell."""
-        self.cell.close()
+        cell = GraspCell()
+        try:
+            cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
+            return GraspSequence(cell, self.method, self.attempts).trial(index, k, seed, force,
+                                                                         beyond)
+        finally:
+            cell.close()
 
 
 def command_line() -> str:
@@ -211,9 +217,12 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         workers: int = 1, policy_path: str | None = None, progress: bool = True,
         beyond: tuple[float, ...] = (),
         journal: Path | None = None, attempts: int = 1,
-        object_set: str = "test") -> dict[str, Any]:
+        object_set: str = "test", executor: str = "process",
+        address: str | None = None) -> dict[str, Any]:
     """Run Table 2 for ``method`` on the first ``objects`` of ``object_set``; return the
-    JSON-able result (module docstring).
+    JSON-able result (module docstring). ``workers`` cells run the objects' trials on
+    ``executor`` (:mod:`fourpin.executors`: ``process`` or ``ray``, with the Ray
+    cluster's ``address``); the per-trial results do not depend on it.
 
     With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
     and a rerun with the same settings only runs the trials still missing (also when it
@@ -230,8 +239,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
             beyond and beyond[0] <= force):
         raise ValueError(f"beyond forces must be increasing and larger than {force} N, "
                          f"got {beyond}")
-    if workers < 1:
-        raise ValueError(f"workers must be positive, got {workers}")
+    check_executor(executor, workers, address)
     if attempts < 1:
         raise ValueError(f"attempts must be >= 1, got {attempts}")
     from fourpin import random_objects
@@ -257,20 +265,9 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     def job(i: int) -> tuple[Any, ...]:
         return polys[i], i, len(results.get(i, [])), trials, seed, force, beyond
 
-    if workers == 1 and todo:
-        _init_worker(method, policy_path, attempts)
-        try:
-            for i in todo:
-                finished(i, _object_trials(*job(i)))
-        finally:
-            _RUNNER.close()
-    elif todo:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                 initializer=_init_worker,
-                                 initargs=(method, policy_path, attempts)) as pool:
-            futures = {pool.submit(_object_trials, *job(i)): i for i in todo}
-            for f in as_completed(futures):
-                finished(futures[f], f.result())
+    for j, new in run_jobs(_object_trials, [job(i) for i in todo], workers, executor, address,
+                           _init_worker, (method, policy_path, attempts)):
+        finished(todo[j], new)
     bar.close()
     flat = [t for i in sorted(results) for t in results[i]]
     res = summarise(method, flat, objects, trials, seed, force, workers,
@@ -286,6 +283,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
                                 "success_rate_certified": sum(t.certified for t in ts) / len(ts)}
                             for f, ts in by.items()}
     res["resumed_trials"] = resumed
+    res["executor"] = executor
     if method in POLICY_METHODS:
         res["policy_sha256"] = policy_sha256(policy_path)
     return res
@@ -370,7 +368,7 @@ def _cmd_table2(args: argparse.Namespace) -> int:
     journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
               args.policy, not args.no_progress, tuple(args.beyond), journal,
-              args.attempts, args.set)
+              args.attempts, args.set, args.executor, args.address)
     res["command"] = command_line()
     if out is not None:
         out.write_text(json.dumps(res, indent=1))
@@ -403,7 +401,7 @@ def register(subparsers: Any) -> None:
                    help="closes per trial (default 1, the paper's protocol): after a close "
                         "on which not all four pins touch, open, look and plan again")
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
-    p.add_argument("--workers", type=int, default=1, help="parallel cells (processes)")
+    add_executor_arguments(p, "one object's trials")
     p.add_argument("--policy", help="policy zip for the policy methods (default "
                                     "models/policy.zip)")
     p.add_argument("--out", help="also write the JSON object to this file; finished objects "

@@ -11,6 +11,7 @@ from typing import Any
 import yaml
 
 from fourpin import config
+from fourpin.executors import add_arguments as add_executor_arguments
 
 
 def load_config(path: str | None) -> dict[str, Any]:
@@ -30,7 +31,8 @@ def _dataset(args: argparse.Namespace) -> int:
     if args.n_images is not None:
         cfg["pool" if args.pool else "dataset"]["n_images"] = args.n_images
     t0 = time.monotonic()
-    path = generate(cfg, overwrite=args.overwrite, pool=args.pool)
+    path = generate(cfg, overwrite=args.overwrite, pool=args.pool, workers=args.workers,
+                    executor=args.executor, address=args.address)
     print(json.dumps({"path": str(path), "n_images": cfg["pool" if args.pool else "dataset"][
                           "n_images"],
                       "wall_s": time.monotonic() - t0}))
@@ -118,6 +120,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     p.add_argument("--pool", action="store_true",
                    help="render the PPO env's pool (config section pool) instead")
+    add_executor_arguments(p, "a chunk of images")
     p.set_defaults(func=_dataset)
 
     p = subparsers.add_parser("train-vae", help="train the VAE (resumes from its checkpoint)")

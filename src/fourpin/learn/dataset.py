@@ -108,13 +108,33 @@ class Dataset:
                    meta.pop("supports"), meta)
 
 
+CHUNK = 500  # images per job: a few MB back to the writer
+_RENDERERS: dict[str, Renderer] = {}
+
+
+def _render_chunk(renderer: str, cfg: dict[str, Any], polys: list[np.ndarray],
+                  poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(images, frames, supports) of the observations of ``polys`` at ``poses`` in {V}."""
+    if renderer not in _RENDERERS:       # one per worker process (a physics client each)
+        _RENDERERS[renderer] = make_renderer(renderer)
+    render, observe = _RENDERERS[renderer], make_observer(cfg)
+    obs = [observe(render(p, q)) for p, q in zip(polys, poses, strict=True)]
+    return (np.stack([o.image for o in obs]), np.stack([o.frame for o in obs]),
+            np.stack([o.support for o in obs]).astype(np.float32))
+
+
 def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True,
-             pool: bool = False) -> Path:
+             pool: bool = False, workers: int = 1, executor: str = "process",
+             address: str | None = None) -> Path:
     """Render the dataset described by ``cfg`` (config/learn.yaml layout); return its path.
 
     ``pool=True`` renders the PPO env's pool instead: the ``pool`` section's path, size,
-    object count and seed over the ``dataset`` section's camera and observation.
+    object count and seed over the ``dataset`` section's camera and observation. Chunks of
+    ``CHUNK`` images render on ``workers`` workers of ``executor``
+    (:mod:`fourpin.executors`); every object and pose is drawn here first, so the images
+    do not depend on the executor.
     """
+    from fourpin.executors import check, run_jobs
     from fourpin.random_objects import training_set
 
     d = {**cfg["dataset"], **cfg["pool"]} if pool else cfg["dataset"]
@@ -125,18 +145,24 @@ def generate(cfg: dict[str, Any], overwrite: bool = False, progress: bool = True
     n, size = int(d["n_images"]), int(d["image_size"])
     if n < 1:
         raise ValueError(f"dataset.n_images must be positive, got {n}")
+    check(executor, workers, address)
     polys = training_set(int(d["n_objects"]))
     rng = np.random.default_rng(int(d["seed"]))
     ids = rng.permutation(np.arange(n) % len(polys))
     poses = sample_view_poses(polys, ids, cfg["view"], rng)
-    render, observe = make_renderer(d["renderer"]), make_observer(cfg)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_path.unlink(missing_ok=True)
     images = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(n, size, size, 3))
     frames, supports = np.zeros((n, 3)), np.zeros((n, SUPPORT_ANGLES), np.float32)
-    for i in tqdm(range(n), desc="render", unit="img", disable=not progress):
-        ob = observe(render(polys[ids[i]], poses[i]))
-        images[i], frames[i], supports[i] = ob.image, ob.frame, ob.support
+    starts = range(0, n, CHUNK)
+    jobs = [(str(d["renderer"]), cfg, [polys[k] for k in ids[a:a + CHUNK]], poses[a:a + CHUNK])
+            for a in starts]
+    bar = tqdm(total=n, desc="render", unit="img", disable=not progress)
+    for j, (im, fr, su) in run_jobs(_render_chunk, jobs, workers, executor, address):
+        a = starts[j]
+        images[a:a + len(im)], frames[a:a + len(im)], supports[a:a + len(im)] = im, fr, su
+        bar.update(len(im))
+    bar.close()
     images.flush()
     del images
     tmp = Path(str(meta_path) + ".tmp.npz")
