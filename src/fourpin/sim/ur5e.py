@@ -14,7 +14,6 @@ from fourpin.kinematics import (
     LIMITS,
     MAX_VELOCITY,
     Trajectory,
-    inverse_kinematics,
 )
 
 
@@ -95,8 +94,3 @@ class UR5e:
         t[:3, :3] = np.array(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)
         t[:3, 3] = st[4]
         return t
-
-    def ik_world(self, t_w6: np.ndarray, seed: np.ndarray | None = None) -> np.ndarray:
-        """Joint angles placing the flange at world pose ``t_w6`` (4, 4), nearest ``seed``."""
-        seed = self.joint_positions() if seed is None else seed
-        return inverse_kinematics(np.linalg.inv(self.base_pose) @ t_w6, seed)
