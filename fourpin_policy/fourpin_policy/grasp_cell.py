@@ -154,10 +154,12 @@ class CellClient(Node):
             raise ValueError(f'object {index} trial {k}: {res.message}')
         r = res.result
         planned = r.failure not in ('vision', 'no_grasp')
-        return Trial(index, k, planned, r.grasped, r.held, r.held_under_disturbance, (),
-                     r.held_any, r.held_under_disturbance_any, 1,
-                     r.planning_time_s if planned else float('nan'), (), r.failure,
-                     res.message, r.certified, r.reached_closure,
+        return Trial(object=index, trial=k, planned=planned, grasped=r.grasped, held=r.held,
+                     held_5n=r.held_under_disturbance, held_beyond=(), held_any=r.held_any,
+                     held_5n_any=r.held_under_disturbance_any, attempts=1,
+                     planning_time_s=r.planning_time_s if planned else float('nan'),
+                     drift=(), failure=r.failure, message=res.message,
+                     certified=r.certified, reached_closure=r.reached_closure,
                      params=(r.grasp.p1, r.grasp.p2, r.grasp.q, r.grasp.r),
                      pose=(r.grasp.x, r.grasp.y, r.grasp.gamma),
                      contacts=tuple(bool(c) for c in r.contacts))

@@ -33,7 +33,7 @@ def run_jobs(fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: i
     """
     check(executor, workers, address)
     if executor == "ray":
-        import_ray()
+        import_ray()          # fail here, not at the generator's first step
         return _ray_jobs(fn, jobs, workers, address, initializer, initargs)
     return _process_jobs(fn, jobs, workers, initializer, initargs)
 
@@ -120,17 +120,19 @@ def _ray_jobs(fn: Callable[..., Any], jobs: Sequence[tuple[Any, ...]], workers: 
     try:
         worker = ray.remote(num_cpus=1)(_Worker)
         actors = [worker.remote(initializer, initargs) for _ in range(min(workers, len(jobs)))]
-        todo = list(enumerate(jobs))[::-1]
-        running = {}
-        for a in actors:
+        todo, running = list(enumerate(jobs))[::-1], {}
+
+        def submit(actor: Any) -> None:
             i, job = todo.pop()
-            running[a.run.remote(fn, i, job)] = a
+            running[actor.run.remote(fn, i, job)] = actor
+
+        for a in actors:
+            submit(a)
         while running:
             (done,), _ = ray.wait(list(running), num_returns=1)
             actor = running.pop(done)
             if todo:
-                i, job = todo.pop()
-                running[actor.run.remote(fn, i, job)] = actor
+                submit(actor)
             yield ray.get(done)
     finally:
         if started:

@@ -22,8 +22,8 @@ lifted and still, however many pins touch.
 ``--attempts N`` (default 1, one close per trial as in the paper) lets a trial re-grasp:
 after a close on which not all four pins touch, the gripper opens where it is
 (:meth:`GraspSequence.release`), backs off and the trial locates, views and plans again,
-up to N closes; the last close is lifted whatever its contacts. The policy
-then sees the object in a turned canonical frame (``fourpin.methods.REGRASP_TURNS``: its other end
+up to N closes; the last close is lifted whatever its contacts. The policy then sees the
+object in a turned canonical frame (``fourpin.methods.REGRASP_TURNS``: its other end
 first), as the same view would give the same failed grasp again.
 
 Methods: ``planner`` (the synthetic planner on the camera's contour), ``policy`` (the
