@@ -1,6 +1,7 @@
 # fourpin: `make demo` (the main job) and `make test` (all tests) set up what they need.
 #   setup      the embedded environment (.venv, ROS 2 Jazzy wheels, colcon build): tools/bootstrap.sh
-#   demo       the grasping cell: `ros2 run fourpin_policy grasp_cell`
+#   demo       the grasping cell: `ros2 run fourpin_policy grasp_cell`, its contact sheet
+#              in out/demo/contact_sheet.png
 #   test       setup (+ the optional Ray extra) + lint + pytest tests/ + colcon test
 #   lint       ruff (the ROS packages' flake8/pep257 run under colcon test)
 #   bench      every bench/bench_*.py (each prints one JSON object)
@@ -18,7 +19,7 @@ setup:
 	@bash tools/bootstrap.sh
 
 demo: setup
-	@$(ENV) ros2 run fourpin_policy grasp_cell $(ARGS)
+	@$(ENV) ros2 run fourpin_policy grasp_cell --sheet out/demo/contact_sheet.png $(ARGS)
 
 test: setup setup-ray lint test-core test-ros
 

@@ -8,3 +8,15 @@ view_distance: 0.15      # m, camera centre -> object top face during the pre-gr
 near: 0.01               # m, clipping planes
 far: 1.0
 train_size: 64           # px, smaller square images used for CPU training (resize)
+# The third-person camera of `fourpin animate` (fourpin.sim.camera.ThirdPersonCamera):
+# fixed beside the cell, looking at a point target_height above the object's spawn place,
+# from eye_offset (in {W}) away from it; PyBullet's TinyRenderer, shaded by one light
+# (TinyRenderer keeps the last image's light: the in-hand camera's is flat).
+third_person:
+  eye_offset: [0.26, -0.32, 0.08]   # m, eye - target in {W}
+  target_height: 0.10               # m, above the table top
+  fov_deg: 45.0                     # vertical field of view
+  near: 0.02                        # m, clipping planes
+  far: 3.0
+  light_direction: [0.5, -1.0, 1.5] # towards the light, in {W}
+  light: [0.55, 0.5, 0.1]           # ambient, diffuse, specular coefficients

@@ -2,6 +2,16 @@
 # objects and the Table 1 disturbance test. SI units: m, s, kg, N, rad.
 # World frame {W}: z up, origin at the UR5e base (DH frame 0) which stands on the table
 # top (z = 0).
+# ROS frame ids (REP 103/105) beside the URDF's links (base_link ... tool0, gripper_frame
+# = {G}, camera_link): the one list the nodes use
+frames:
+  world: world                  # {W}; world -> base_link from arm.base_xyz / base_yaw
+  gripper: gripper_frame        # {G}, the URDF link
+  camera_mount: camera_link     # the URDF link of the in-hand camera (axes of {G})
+  # the image frame, REP 103 optical (z forward, x right = u, y down = v): {G}'s axes
+  # already are (config/camera.yaml), so camera_link -> camera_optical_frame is identity
+  camera: camera_optical_frame
+  object: object                # the object frame {O} (config/objects.yaml), /tf of world
 physics:
   # s; 500 Hz. At 250 Hz the solver lets a 27 g object squeezed by 2 x 20 N between 3 mm
   # pins creep out of its planned valley (measured: star, cube, X escape with no push)

@@ -23,6 +23,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <!-- the shared rclpy helpers (conversions, the node main) -->
   <exec_depend>fourpin_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

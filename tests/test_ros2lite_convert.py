@@ -60,6 +60,26 @@ def test_fixed_array_length_and_integer_range() -> None:
         convert.set_fields(srv.SpawnObject.Request(), {"seed": 1.5})
 
 
+def test_header_auto_and_stamp_now_are_left_to_stamp() -> None:
+    """``header: auto`` / ``stamp: now`` give setters stamping the message later (ros2cli)."""
+    geometry = pytest.importorskip("geometry_msgs.msg")
+    builtin = pytest.importorskip("builtin_interfaces.msg")
+    stamps: list = []
+    auto = convert.set_fields(geometry.PointStamped(), {"header": "auto", "point": {"x": 1}},
+                              stamps=stamps)
+    now = convert.set_fields(geometry.PointStamped(),
+                             {"header": {"stamp": "now", "frame_id": "map"}}, stamps=stamps)
+    assert len(stamps) == 2 and auto.header.stamp.sec == 0
+    for stamp in stamps:
+        stamp(builtin.Time(sec=12, nanosec=34))
+    assert (auto.header.stamp.sec, auto.header.stamp.nanosec) == (12, 34)
+    assert (now.header.stamp.sec, now.header.stamp.nanosec, now.header.frame_id) == (12, 34, "map")
+    with pytest.raises(ValueError, match="'header' of type 'std_msgs/msg/Header' needs a mapping"):
+        convert.set_fields(geometry.PointStamped(), {"header": "auto"})  # not without stamps
+    with pytest.raises(ValueError, match="'header.stamp' of type"):
+        convert.set_fields(geometry.PointStamped(), {"header": {"stamp": "later"}}, stamps=[])
+
+
 def test_parse_yaml_needs_a_mapping() -> None:
     """Empty input is an empty request; a non-mapping or broken YAML is refused."""
     assert convert.parse_yaml("") == {} and convert.parse_yaml("{}") == {}
@@ -107,5 +127,9 @@ def test_interface_lookup() -> None:
         interfaces.get_type("std_msgs/msg/String", "srv")
     with pytest.raises(ValueError, match=r"fourpin_msgs/msg has .*GripperCommand"):
         interfaces.get_type("fourpin_msgs/msg/Nope", "msg")
+    action = interfaces.get_type("fourpin_msgs/action/ExecuteGrasp", "action")
+    assert action.Goal().get_fields_and_field_types()["method"] == "string"
+    with pytest.raises(ValueError, match=r"fourpin_msgs/action has ExecuteGrasp$"):
+        interfaces.get_type("fourpin_msgs/action/Nope", "action")
     shown = interfaces.show("fourpin_msgs/msg/GraspResult").splitlines()
     assert "\tgeometry_msgs/Point[4] pins" in shown

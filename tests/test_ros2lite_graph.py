@@ -12,10 +12,12 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import yaml
 
 pytest.importorskip("rclpy")
 pytest.importorskip("fourpin_msgs", reason="fourpin_msgs not built: run `make setup; . ./env.sh`")
@@ -53,12 +55,23 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     return out
 
 
-def ros2(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
+def ros2(env: dict[str, str], *args: str, timeout: float = TIMEOUT
+         ) -> subprocess.CompletedProcess[str]:
     """Run ``ros2 ARGS`` (this interpreter's ros2lite) and capture its output."""
     return subprocess.run(
         [sys.executable, "-m", "ros2lite", *args],
-        env=env, capture_output=True, text=True, timeout=TIMEOUT, check=False,
+        env=env, capture_output=True, text=True, timeout=timeout, check=False,
     )
+
+
+def stop(proc: subprocess.Popen[str]) -> None:
+    """Stop a started ``ros2`` process with SIGINT (killed if it does not end)."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 @pytest.fixture(scope="module")
@@ -73,12 +86,7 @@ def helper(env: dict[str, str]) -> Iterator[subprocess.Popen[str]]:
         assert proc.stdout.readline().strip() == "ready"
         yield proc
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc)
 
 
 def test_run_passes_arguments(env: dict[str, str]) -> None:
@@ -186,3 +194,213 @@ def test_launcher_runs_ros2lite(env: dict[str, str]) -> None:
                             capture_output=True, text=True, timeout=TIMEOUT, check=False)
     assert result.returncode == 0, result.stderr
     assert "usage: ros2 topic echo" in result.stdout and "--once" in result.stdout
+
+
+def test_topic_echo_best_effort_publisher_with_type_given(env: dict[str, str], helper) -> None:
+    """With the type given, echo still adapts to a best-effort publisher and receives."""
+    echo = ros2(env, "topic", "echo", "--once", "/ros2lite_test/sensor", "std_msgs/msg/String",
+                timeout=30)
+    assert echo.returncode == 0, echo.stderr
+    assert re.fullmatch(r"data: sensor \d+\n---\n", echo.stdout)
+
+
+def test_topic_echo_without_type_of_an_unknown_topic_fails(env: dict[str, str]) -> None:
+    """As ros2cli: without a type and no publisher, a warning and then an error (exit 1)."""
+    echo = ros2(env, "topic", "echo", "--spin-time", "1", "/ros2lite_test/nobody")
+    assert echo.returncode == 1
+    assert "WARNING: topic [/ros2lite_test/nobody] does not appear to be published yet" in (
+        echo.stdout)
+    assert "Could not determine the type for the passed topic" in echo.stderr
+
+
+def echo_while_publishing(env: dict[str, str], topic: str, *pub_args: str) -> dict:
+    """One message of ``topic`` (PointStamped) received while ``topic pub`` sends it."""
+    kind = "geometry_msgs/msg/PointStamped"
+    echo = subprocess.Popen([sys.executable, "-m", "ros2lite", "topic", "echo", "--once",
+                             topic, kind], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        pub = ros2(env, "topic", "pub", "--once", "--keep-alive", "1", *pub_args, topic, kind,
+                   "{header: auto, point: {x: 1.5}}")
+        assert pub.returncode == 0, pub.stderr
+        out, _ = echo.communicate(timeout=30)
+    finally:
+        if echo.poll() is None:
+            stop(echo)
+    return yaml.safe_load(out.split("---")[0])
+
+
+def test_topic_pub_header_auto_is_stamped_with_the_nodes_clock(env: dict[str, str],
+                                                                 helper) -> None:
+    """``header: auto`` takes the current time; with ``-s`` the helper's /clock (from 1000 s)."""
+    before = time.time()
+    msg = echo_while_publishing(env, "/ros2lite_test/stamped")
+    assert before - 1 <= msg["header"]["stamp"]["sec"] <= time.time() + 1
+    assert msg["header"]["frame_id"] == "" and msg["point"]["x"] == 1.5
+    sim = echo_while_publishing(env, "/ros2lite_test/stamped_sim", "-s")
+    assert 1000 < sim["header"]["stamp"]["sec"] < 1_000_000  # simulated, not wall time
+
+
+def rate_of(result: subprocess.CompletedProcess[str]) -> tuple[float, int]:
+    """(rate, window) of the last ``average rate`` block of a ``topic hz`` output."""
+    blocks = re.findall(r"average rate: (\d+\.\d{3})\n\tmin: .*s window: (\d+)", result.stdout)
+    assert result.returncode == 0 and blocks, (result.stdout, result.stderr)
+    return float(blocks[-1][0]), int(blocks[-1][1])
+
+
+def test_topic_hz_window_counts_intervals(env: dict[str, str], helper) -> None:
+    """``-w 5`` bounds the window to 5 intervals (ros2cli counts intervals, not messages)."""
+    rate, window = rate_of(ros2(env, "topic", "hz", "--reports", "1", "-w", "5",
+                                "/ros2lite_test/chatter"))
+    assert window == 5 and 10 < rate < 40
+    bad = ros2(env, "topic", "hz", "-w", "0", "/ros2lite_test/chatter")
+    assert bad.returncode == 2 and "positive integer" in bad.stderr
+
+
+def test_topic_hz_simulated_time(env: dict[str, str], helper) -> None:
+    """``-s`` measures with /clock (twice as fast as the wall: half the rate); --wall-time not."""
+    sim, _ = rate_of(ros2(env, "topic", "hz", "--reports", "2", "-s", "/ros2lite_test/chatter"))
+    assert 7 < sim < 14  # 20 Hz on a clock running twice as fast
+    wall, _ = rate_of(ros2(env, "topic", "hz", "--reports", "1", "-s", "--wall-time",
+                           "/ros2lite_test/chatter"))
+    assert 14 < wall < 30
+
+
+def test_topic_info_counts_and_verbose_qos(env: dict[str, str], helper) -> None:
+    """``topic info``: type and counts; ``-v``: each endpoint with its QoS profile block."""
+    result = ros2(env, "topic", "info", "--spin-time", "5", "/ros2lite_test/in")
+    assert result.stdout == ("Type: std_msgs/msg/String\nPublisher count: 0\n"
+                             "Subscription count: 1\n"), result.stderr
+    verbose = ros2(env, "topic", "info", "-v", "--spin-time", "5", "/ros2lite_test/sensor")
+    assert verbose.returncode == 0, verbose.stderr
+    text = verbose.stdout
+    assert text.startswith("Type: std_msgs/msg/String\n\nPublisher count: 1\n\n"
+                           "Node name: ros2lite_test_node\nNode namespace: /\n"
+                           "Topic type: std_msgs/msg/String\nTopic type hash: RIHS01_")
+    for line in ("Endpoint type: PUBLISHER", "QoS profile:", "  Reliability: BEST_EFFORT",
+                 "  Durability: VOLATILE", "  Lifespan: Infinite", "  Deadline: Infinite",
+                 "  Liveliness: AUTOMATIC", "  Liveliness lease duration: Infinite"):
+        assert line in text.splitlines()
+    assert re.search(r"^GID: ([0-9a-f]{2}\.){15}[0-9a-f]{2}$", text, re.M)
+    assert text.endswith("\n\nSubscription count: 0\n\n")
+    unknown = ros2(env, "topic", "info", "--spin-time", "1", "/ros2lite_test/nobody")
+    assert unknown.returncode == 1 and "Unknown topic '/ros2lite_test/nobody'" in unknown.stderr
+
+
+def test_node_info_sections(env: dict[str, str], helper) -> None:
+    """``node info`` lists the node's endpoints in ros2node's six sections."""
+    result = ros2(env, "node", "info", "--spin-time", "5", "/ros2lite_test_node")
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    titles = ["  Subscribers:", "  Publishers:", "  Service Servers:", "  Service Clients:",
+              "  Action Servers:", "  Action Clients:"]
+    assert lines[0] == "/ros2lite_test_node"
+    assert [line for line in lines if line.startswith("  ") and line.endswith(":")] == titles
+    assert "    /ros2lite_test/in: std_msgs/msg/String" in lines
+    assert "    /ros2lite_test/chatter: std_msgs/msg/String" in lines
+    assert "    /ros2lite_test/last: std_srvs/srv/Trigger" in lines
+    assert "    /ros2lite_test/execute: fourpin_msgs/action/ExecuteGrasp" in lines
+    assert not [line for line in lines if "/_action/" in line]  # hidden by default
+    clients = lines.index("  Service Clients:")
+    assert lines[clients + 1] == ""  # an empty section prints a blank line, as ros2node
+    missing = ros2(env, "node", "info", "--spin-time", "1", "/nobody")
+    assert missing.returncode == 1 and "Unable to find node '/nobody'" in missing.stderr
+
+
+NODE = "/ros2lite_test_node"
+
+
+def test_param_list_and_get(env: dict[str, str], helper) -> None:
+    """``param list --param-type`` and ``param get`` with ros2param's labels per type."""
+    listed = ros2(env, "param", "list", NODE, "--param-type")
+    assert listed.returncode == 0, listed.stderr
+    lines = listed.stdout.splitlines()
+    assert "  count (type: integer)" in lines and "  gains (type: double array)" in lines
+    assert "  limits.speed (type: double)" in lines and lines == sorted(lines)
+    filtered = ros2(env, "param", "list", NODE, "--filter", "li.*")
+    assert filtered.stdout == "  limits.speed\n", filtered.stderr
+    expected = {"flag": "Boolean value is: True", "names": "String values are: ['a', 'b']",
+                "sizes": "Integer values are: [1, 2, 3]"}
+    for name, line in expected.items():
+        got = ros2(env, "param", "get", NODE, name)
+        assert got.stdout == line + "\n", got.stderr
+    unset = ros2(env, "param", "get", NODE, "nope")
+    assert unset.returncode == 1 and "Parameter not set" in unset.stderr
+
+
+def test_param_set_round_trip(env: dict[str, str], helper) -> None:
+    """A set value is read back; out of range and read-only sets fail as rclpy reports."""
+    try:
+        done = ros2(env, "param", "set", NODE, "count", "7")
+        assert done.stdout == "Set parameter successful\n", done.stderr
+        assert ros2(env, "param", "get", NODE, "--hide-type", "count").stdout == "7\n"
+        high = ros2(env, "param", "set", NODE, "count", "11")
+        assert high.returncode == 1
+        assert high.stderr == ("Setting parameter failed: Parameter count out of range. "
+                               "Min: 0, Max: 10, value: 11\n")
+        fixed = ros2(env, "param", "set", NODE, "mode", "other")
+        assert fixed.returncode == 1
+        assert "Setting parameter failed: Trying to set a read-only parameter: mode." in (
+            fixed.stderr)
+    finally:
+        ros2(env, "param", "set", NODE, "count", "3")
+
+
+def test_param_describe_and_dump(env: dict[str, str], helper) -> None:
+    """``param describe`` prints ros2param's block; ``param dump`` the node's YAML file."""
+    described = ros2(env, "param", "describe", NODE, "count", "mode")
+    assert described.stdout == (
+        "Parameter name: count\n  Type: integer\n  Description: A bounded integer\n"
+        "  Constraints:\n    Min value: 0\n    Max value: 10\n    Step: 1\n"
+        "Parameter name: mode\n  Type: string\n  Description: Set at start only\n"
+        "  Constraints:\n    Read only: true\n"), described.stderr
+    dumped = ros2(env, "param", "dump", NODE)
+    assert dumped.returncode == 0, dumped.stderr
+    params = yaml.safe_load(dumped.stdout)[NODE]["ros__parameters"]
+    assert params["limits"] == {"speed": 2.0} and params["names"] == ["a", "b"]
+    assert params["gains"] == [0.5, 1.5] and params["flag"] is True and params["count"] == 3
+    assert dumped.stdout.startswith(f"{NODE}:\n  ros__parameters:\n    count: 3\n")
+
+
+def test_action_list_and_info(env: dict[str, str], helper) -> None:
+    """``action list -t`` and ``action info -t`` find the helper's action server."""
+    listed = ros2(env, "action", "list", "-t", "--spin-time", "5")
+    assert "/ros2lite_test/execute [fourpin_msgs/action/ExecuteGrasp]" in listed.stdout.split("\n")
+    info = ros2(env, "action", "info", "-t", "--spin-time", "5", "/ros2lite_test/execute")
+    assert info.stdout == ("Action: /ros2lite_test/execute\nAction clients: 0\n"
+                           "Action servers: 1\n"
+                           "    /ros2lite_test_node [fourpin_msgs/action/ExecuteGrasp]\n")
+
+
+def test_action_send_goal_with_feedback(env: dict[str, str], helper) -> None:
+    """``action send_goal -f`` prints the goal, its ID, both feedbacks, result and status."""
+    sent = ros2(env, "action", "send_goal", "-f", "/ros2lite_test/execute",
+                "fourpin_msgs/action/ExecuteGrasp", "{method: planner, seed: 7}")
+    assert sent.returncode == 0, sent.stderr
+    out = sent.stdout
+    assert out.startswith("Waiting for an action server to become available...\n"
+                          "Sending goal:\n     method: planner\n")
+    assert re.search(r"^Goal accepted with ID: [0-9a-f]{32}\n\n", out, re.M)
+    assert out.count("Feedback:\n") == 2
+    assert "Feedback:\n    stage: plan\n" in out and "Feedback:\n    stage: close\n" in out
+    assert "Result:\n    success: true\nmessage: planner:7\n" in out
+    assert out.endswith("Goal finished with status: SUCCEEDED\n")
+    bad = ros2(env, "action", "send_goal", "/ros2lite_test/execute",
+               "fourpin_msgs/action/ExecuteGrasp", "{nope: 1}")
+    assert bad.returncode == 1 and "Failed to populate message fields" in bad.stderr
+
+
+def test_param_of_the_gqs_node(env: dict[str, str]) -> None:
+    """``param list``/``get``/``set`` against fourpin's real gqs_node (read-only cache_size)."""
+    pytest.importorskip("fourpin_gqs", reason="fourpin_gqs not built: run `make setup`")
+    proc = subprocess.Popen([sys.executable, "-m", "ros2lite", "run", "fourpin_gqs", "gqs_node"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        got = ros2(env, "param", "get", "--timeout", "30", "/gqs_node", "cache_size")
+        assert got.stdout == "Integer value is: 64\n", got.stderr
+        denied = ros2(env, "param", "set", "/gqs_node", "cache_size", "8")
+        assert denied.returncode == 1
+        assert "Trying to set a read-only parameter: cache_size." in denied.stderr
+        everyone = ros2(env, "param", "list", "--spin-time", "5")  # all nodes, under their name
+        assert "/gqs_node:\n  cache_size\n" in everyone.stdout, everyone.stderr
+    finally:
+        stop(proc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
 import pybullet as pb
 import pytest
 
@@ -21,3 +22,15 @@ def test_world_applies_time_step_and_solver_iterations(iterations):
         assert got["fixedTimeStep"] == pytest.approx(cfg["physics"]["time_step"])
         assert got["numSolverIterations"] == cfg["physics"]["solver_iterations"]
         assert w.steps_for(1.0) == round(1.0 / cfg["physics"]["time_step"])
+
+
+def test_on_step_hears_every_step_and_leaves_the_clock_as_it_was():
+    """The observer sees each step's advanced time; time ends as without an observer."""
+    with World() as plain, World() as watched:
+        seen = []
+        watched.on_step = lambda w: seen.append(w.time)
+        for n in (1, 7, 3):
+            plain.step(n)
+            watched.step(n)
+        assert len(seen) == 11 and watched.time == plain.time
+        np.testing.assert_allclose(seen, np.arange(1, 12) * plain.time_step)

@@ -88,7 +88,12 @@ else
     set +u
     # shellcheck source=/dev/null
     . "$root/env.sh" --no-workspace
-    colcon build --symlink-install --event-handlers console_cohesion- status- \
+    # the workspace's tf2_msgs stands in for ROS 2's only where there is none
+    skip=()
+    if (cd / && python -c 'from tf2_msgs.msg import TFMessage') 2>/dev/null; then
+      skip=(--packages-skip tf2_msgs)
+    fi
+    colcon build --symlink-install --event-handlers console_cohesion- status- "${skip[@]}" \
       --cmake-args -DBUILD_TESTING=ON -DPython3_EXECUTABLE="$venv/bin/python" \
       > "$root/log/build.txt" 2>&1 || { tail -n 60 "$root/log/build.txt"; exit 1; }
   )

@@ -24,7 +24,7 @@ from fourpin_ros.conversions import (
     points_to_msgs,
     polygon_key,
 )
-from fourpin_ros.node import run_node, serve
+from fourpin_ros.node import declare_parameters, run_node, serve
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -70,11 +70,11 @@ class GqsNode(Node):
     def __init__(self) -> None:
         """Declare parameters, the camera subscription and the two services."""
         super().__init__('gqs_node')
-        self.declare_parameter(
-            'cache_size', 64, ParameterDescriptor(
+        declare_parameters(self, 'fourpin_gqs', 'gqs_node', {
+            'cache_size': ParameterDescriptor(
                 description='Objects whose scorer and plan are kept in memory (LRU).',
                 read_only=True,
-                integer_range=[IntegerRange(from_value=1, to_value=4096, step=1)]))
+                integer_range=[IntegerRange(from_value=1, to_value=4096, step=1)])})
         size = self.get_parameter('cache_size').value
         self._scorers = LruCache(size)
         self._plans = LruCache(size)

@@ -11,6 +11,8 @@ bool certified                 # true when it held and its grasp is certified: f
 float64 disturbance_n          # N, magnitude of the applied disturbance; 0 when none
 float64 planning_time_s        # s, time taken to choose the grasp
 bool[4] contacts               # pins f1..f4 touching the object after the close
+geometry_msgs/Pose2D object_in_gripper  # the object frame in {G} after the close (x, y m;
+                               # theta rad): where the physics left it
 bool grasped                   # all four pins touched and the object followed the lift
 bool held_any                  # held without force on however many pins (paper's criterion)
 bool held_under_disturbance_any  # ... and under the disturbance force

@@ -11,8 +11,11 @@ closure, not friction), planning time.
 Ctrl-C, or any node dying, shuts the cell down cleanly and says which node it was.
 
 Usage: ``ros2 run fourpin_policy grasp_cell [--objects H,X,...|random:N] [--trials N]
-[--method policy|planner|plain_policy] [--disturbance 5.0] [--json]``. Object poses are drawn
-uniformly in the spawn area of config/sim.yaml (``--seed``).
+[--method policy|planner|plain_policy] [--disturbance 5.0] [--json] [--sheet PATH]``. Object
+poses are drawn uniformly in the spawn area of config/sim.yaml (``--seed``). The run's
+contact sheet (a PNG, one panel per grasp where the physics left it:
+``fourpin.evaluation.contact_sheet``) goes to ``--sheet`` (default: contact_sheet.png in
+the log folder); its path is printed at the end.
 
 Table 2 through the graph: ``grasp_cell --set test --count 20 --trials 2 --json`` runs the
 protocol of ``fourpin table2`` (the first ``--count`` objects of an object set, each
@@ -27,12 +30,13 @@ import json
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rclpy
-from fourpin_ros.conversions import polygon_to_msg
+from fourpin_ros.conversions import msg_to_polygon, polygon_to_msg
 from fourpin_ros.processes import NodeDied, Processes
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException
@@ -40,8 +44,10 @@ from rclpy.node import Node
 
 from fourpin import config, shapes
 from fourpin.evaluation import table2 as _table2
+from fourpin.evaluation.contact_sheet import Panel, contact_sheet
 from fourpin.planar import uniform_pose
 from fourpin_msgs.action import ExecuteGrasp
+from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import Disturb, EvaluateGrasp, GraspState, PlanGrasp, SpawnObject
 
 # (package, executable) of the cell's nodes, in start order.
@@ -62,6 +68,7 @@ class CellClient(Node):
         self._procs = procs
         self._cell_clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
         self._grasp = ActionClient(self, ExecuteGrasp, GRASP)
+        self.panels: list[Panel] = []       # the contact sheet's: one per grasp, in order
 
     def wait_ready(self, timeout: float) -> None:
         """Block until every service is available; TimeoutError naming the missing ones."""
@@ -127,6 +134,7 @@ class CellClient(Node):
         res = self.grasp(ExecuteGrasp.Goal(method=method, disturb=disturbance > 0,
                                            disturbance_n=disturbance), timeout)
         r = res.result
+        self.panels.append(sheet_panel(spawn.object_name, msg_to_polygon(spawn.polygon), r))
         return {'object': spawn.object_name, 'ok': bool(res.success),
                 'held': bool(r.held), 'held_disturbed': bool(r.held_under_disturbance),
                 'certified': bool(r.certified), 'planning_time_s': float(r.planning_time_s),
@@ -153,6 +161,8 @@ class CellClient(Node):
         if not res.success:
             raise ValueError(f'object {index} trial {k}: {res.message}')
         r = res.result
+        self.panels.append(sheet_panel(f'object {index}, trial {k}',
+                                       msg_to_polygon(spawn.polygon), r))
         planned = r.failure not in ('vision', 'no_grasp')
         return Trial(object=index, trial=k, planned=planned, grasped=r.grasped, held=r.held,
                      held_5n=r.held_under_disturbance, held_beyond=(), held_any=r.held_any,
@@ -162,7 +172,26 @@ class CellClient(Node):
                      certified=r.certified, reached_closure=r.reached_closure,
                      params=(r.grasp.p1, r.grasp.p2, r.grasp.q, r.grasp.r),
                      pose=(r.grasp.x, r.grasp.y, r.grasp.gamma),
-                     contacts=tuple(bool(c) for c in r.contacts))
+                     contacts=tuple(bool(c) for c in r.contacts),
+                     object_pose=(r.object_in_gripper.x, r.object_in_gripper.y,
+                                  r.object_in_gripper.theta))
+
+
+def sheet_panel(name: str, polygon: np.ndarray, r: GraspResult) -> Panel:
+    """Return the contact-sheet panel of the GraspResult ``r`` of the object ``polygon`` (m)."""
+    closed = r.grasp.q > 0.0            # grasp_node fills the grasp in only after a close
+    o = r.object_in_gripper
+    return Panel(name, polygon, (r.grasp.p1, r.grasp.p2, r.grasp.q, r.grasp.r) if closed
+                 else None, (o.x, o.y, o.theta) if closed else None,
+                 tuple(bool(c) for c in r.contacts), bool(r.held), bool(r.certified))
+
+
+def write_sheet(panels: list[Panel], path: Path, method: str) -> None:
+    """Write the contact sheet of the run's grasps to ``path``, their tallies in its title."""
+    n = len(panels)
+    held, cert = sum(p.held for p in panels), sum(p.certified for p in panels)
+    contact_sheet(panels, path, title=f'grasp_cell, {method}: held {held}/{n}, '
+                                      f'certified {cert}/{n}')
 
 
 def object_list(spec: str) -> list[tuple[str, int]]:
@@ -243,6 +272,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument('--log-dir', type=Path, default=None,
                    help='folder for the nodes\' output (default: a temporary folder)')
     p.add_argument('--json', action='store_true', help='print the rows as JSON instead')
+    p.add_argument('--sheet', type=Path, default=None,
+                   help='write the contact sheet of the grasps (a PNG) here (default: '
+                        'contact_sheet.png in the log folder)')
     p.add_argument('--set', default=None,
                    help='run the Table 2 protocol on this object set instead (test, test2, '
                         'validation, families, family:NAME; fourpin table2 --set)')
@@ -250,6 +282,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help='with --set: the first N objects of the set (default 20)')
     p.add_argument('--out', type=Path, default=None,
                    help='with --set: also write the JSON result here')
+    p.add_argument('--record', type=Path, default=None, metavar='DIR',
+                   help='record every topic of the cell during the run into the rosbag2 '
+                        '(MCAP) bag DIR, a new folder; `ros2 bag info DIR` shows it')
     args = p.parse_args(argv)
     if args.trials < 1:
         p.error('--trials must be >= 1')
@@ -259,6 +294,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error('--real-time-factor must be 0 (as fast as possible) or in [1, 100]')
     if not 0.5 <= args.camera_rate <= 120.0:
         p.error('--camera-rate must be in [0.5, 120] Hz')
+    if args.record is not None and args.record.exists():
+        p.error(f'--record: {args.record} already exists')
     try:
         args.object_list = object_list(args.objects)
         if args.set is not None:
@@ -311,7 +348,12 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     rows: list[dict[str, Any]] = []
     trials: list[Any] = []
+    bag = ExitStack()   # the --record bag: finished however the run ends
     try:
+        if args.record is not None:     # on a recorder node of its own, spun in a thread
+            from ros2lite.bag import recording
+
+            bag.enter_context(recording(args.record, node_name='grasp_cell_recorder'))
         sim_time = ['-p', 'use_sim_time:=true']     # every node follows sim_node's /clock
         node_args = {'sim_node': [*sim_time, '-p', f'real_time_factor:={args.real_time_factor}',
                                   '-p', f'camera_rate:={args.camera_rate}'],
@@ -348,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
         rc = 1
     finally:
         procs.stop()
+        bag.close()
         if client is not None:
             client.destroy_node()
         rclpy.try_shutdown()
@@ -363,6 +406,14 @@ def main(argv: list[str] | None = None) -> int:
                               'trials': rows}))
         else:
             print(format_table(rows, args.disturbance))
+    if client is not None and client.panels:
+        sheet = args.sheet or log_dir / 'contact_sheet.png'
+        try:
+            write_sheet(client.panels, sheet, args.method)
+            print(f'[grasp_cell] contact sheet: {sheet}', file=sys.stderr)
+        except OSError as e:
+            print(f'[grasp_cell] no contact sheet: {e}', file=sys.stderr)
+            rc = rc or 1
     return rc
 
 

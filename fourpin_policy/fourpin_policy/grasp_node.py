@@ -20,6 +20,9 @@ certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
   ``plan_grasp`` with the cross-section recovered from the image
   (``fourpin.methods.GraspMethod``).
 
+Each plan is shown on ``fourpin/grasp_markers`` (latched ``MarkerArray`` in {G}: the outline
+seen, the pins, the palms, the GQS; the outcome added when the trial ends).
+
 A goal's ``seed``, ``object_index`` and ``trial`` give the trial the seeds of
 ``fourpin table2`` (its pushes and certification). The outcome is the result and is published
 on ``fourpin/grasp_result`` (object name from the simulator's latched ``sim/object``).
@@ -43,7 +46,8 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
 from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
-from fourpin_ros.node import run_node
+from fourpin_ros.markers import grasp_markers
+from fourpin_ros.node import declare_parameters, run_node
 from geometry_msgs.msg import Vector3
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -55,16 +59,19 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import MarkerArray
 
 from fourpin import config, kinematics
 from fourpin import polygon as fp_polygon
 from fourpin.forces import Certification, Push, PushOutcome
+from fourpin.gqs import GraspScorer
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import GripperParams, default_spec, params_from_joints, pins_from_params
 from fourpin.methods import METHODS, POLICY_METHODS, GraspMethod
 from fourpin.planar import inverse
 from fourpin.sequence import GraspSequence, Plan
 from fourpin.vision.camera import CameraModel
+from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.action import ExecuteGrasp as ExecuteGraspAction
 from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
 from fourpin_msgs.srv import Disturb, ExecuteGrasp, GraspState, PlanGrasp
@@ -167,19 +174,21 @@ class GraspNode(Node):
         super().__init__('grasp_node')
         sim = config.load('sim')   # the grasp sequence's values, as in-process
         self._sim_cfg = sim
-        self.declare_parameter('method', 'policy', ParameterDescriptor(
-            description='How the grasp is chosen: policy (VAE+PPO proposals aimed at their '
-                        'valleys), plain_policy (the VAE+PPO action alone) or planner '
-                        '(/plan_grasp on the camera contour).',
-            additional_constraints="one of: 'policy', 'planner', 'plain_policy'"))
-        self.declare_parameter('policy_path', '', ParameterDescriptor(
-            description='PPO policy file (with its .json sidecar); empty: config/learn.yaml.',
-            read_only=True))
-        self.declare_parameter('motion_timeout', 60.0, _float_param(
-            1.0, 600.0, 'Wall-clock limit of each motion or wait, s.'))
-        self.declare_parameter('input_timeout', 2.0, _float_param(
-            0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited on), '
-            'or of a service being called, that fails the running trial, s.'))
+        declare_parameters(self, 'fourpin_policy', 'grasp_node', {
+            'method': ParameterDescriptor(
+                description='How the grasp is chosen: policy (VAE+PPO proposals aimed at '
+                            'their valleys), plain_policy (the VAE+PPO action alone) or '
+                            'planner (/plan_grasp on the camera contour).',
+                additional_constraints="one of: 'policy', 'planner', 'plain_policy'"),
+            'policy_path': ParameterDescriptor(
+                description='PPO policy file (with its .json sidecar); empty: '
+                            'config/learn.yaml.', read_only=True),
+            'motion_timeout': _float_param(1.0, 600.0, 'Wall-clock limit of each motion or '
+                                           'wait, s.'),
+            'input_timeout': _float_param(
+                0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited '
+                'on), or of a service being called, that fails the running trial, s.'),
+        })
         self._check_method(self.get_parameter('method').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -206,6 +215,8 @@ class GraspNode(Node):
             JointTrajectory, 'scaled_joint_trajectory_controller/joint_trajectory', 10)
         self._gripper_pub = self.create_publisher(GripperCommand, 'fourpin_gripper/command', 10)
         self._result_pub = self.create_publisher(GraspResult, 'fourpin/grasp_result', 10)
+        self._marker_pub = self.create_publisher(MarkerArray, 'fourpin/grasp_markers', latched)
+        self._markers: MarkerArray | None = None   # of the running trial's plan
         self._plan_cli = self.create_client(PlanGrasp, 'plan_grasp', callback_group=io)
         self._disturb_cli = self.create_client(Disturb, 'sim/disturb', callback_group=io)
         self._state_cli = self.create_client(GraspState, 'sim/grasp_state', callback_group=io)
@@ -410,7 +421,15 @@ class GraspNode(Node):
     def _run_trial(self, method: str, req: Any, result: GraspResult) -> str:
         """Run the core grasp sequence through the graph; fill ``result`` from its trial."""
         policy = self._load_policy() if method in POLICY_METHODS else None
-        plan = GraspMethod(method, policy, self._camera, self._plan_service)
+        method_plan = GraspMethod(method, policy, self._camera, self._plan_service)
+
+        def plan(rgb: np.ndarray, attempt: int) -> Plan | None:
+            planned = method_plan(rgb, attempt)
+            if planned is not None:
+                self._show_plan(rgb, planned, seq.grasp_depth)
+            return planned
+
+        self._markers = None
         seq = GraspSequence(_GraphCell(self), plan, sim_config=self._sim_cfg)
         t = seq.trial(req.object_index, req.trial, req.seed,
                       req.disturbance_n if req.disturb else 0.0)
@@ -425,10 +444,35 @@ class GraspNode(Node):
         result.disturbance_n = float(req.disturbance_n) if req.disturb else 0.0
         if t.contacts:
             result.contacts = list(t.contacts)
+            result.object_in_gripper.x, result.object_in_gripper.y = t.object_pose[:2]
+            result.object_in_gripper.theta = t.object_pose[2]
             self._fill_grasp(result.grasp, GripperParams(*t.params), t.pose)
         return (f'{method}: held={result.held} held_under_disturbance='
                 f'{result.held_under_disturbance} certified={result.certified} '
                 f"({t.failure or 'all stages passed'}: {t.message})")
+
+    def _show_plan(self, rgb: np.ndarray, planned: Plan, depth: float) -> None:
+        """
+        Publish the markers of a plan: the outline seen and the pins where Eq. 5 closes them.
+
+        Outside the timed planning; an outline Eq. 5 cannot score keeps the commanded pins.
+        """
+        params, pose, _dt, source, _depth = planned
+        try:
+            outline = polygon_from_image(rgb, self._camera)      # in {V}
+            ev = GraspScorer(outline).evaluate(params, pose)
+            pins, text = ev.pins, (f'{source}: GQS {ev.gqs:.3f}, '
+                                   f"{'form closure' if ev.form_closure else 'no closure'}")
+        except ValueError as e:
+            self.get_logger().info(f'grasp markers without a GQS: {e}')
+            outline = np.zeros((1, 2))
+            pins = fp_polygon.transform(pins_from_params(params.as_array()), *inverse(pose))
+            text = f'{source}: no GQS ({e})'
+        self._markers = grasp_markers(
+            self._sim_cfg['frames']['gripper'], self.get_clock().now().to_msg(),
+            fp_polygon.transform(outline, *pose), depth, fp_polygon.transform(pins, *pose),
+            self._spec.pin_radius, self._spec.pin_length, text)
+        self._marker_pub.publish(self._markers)
 
     def _fill_grasp(self, msg: Grasp, params: GripperParams, pose: tuple) -> None:
         """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""
@@ -504,8 +548,13 @@ class GraspNode(Node):
         result.object_name = self._object_name   # latched: surely here by the trial's end
         result.grasp.planning_time_s = result.planning_time_s
         result.header.stamp = self.get_clock().now().to_msg()
-        result.header.frame_id = 'world'
+        result.header.frame_id = self._sim_cfg['frames']['world']
         self._result_pub.publish(result)
+        if self._markers is not None:   # the plan's markers get the outcome
+            label = self._markers.markers[-1]
+            label.text += (f"\nheld {'yes' if result.held_any else 'no'}, "
+                           f"certified {'yes' if result.certified else 'no'}")
+            self._marker_pub.publish(self._markers)
         return ok, message, result
 
     def _report(self, name: str) -> None:

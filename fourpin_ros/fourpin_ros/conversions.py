@@ -4,7 +4,8 @@ Conversions between ROS messages and the core library's numpy types.
 Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays, one memcpy into a
 message and none out of one (no per-element Python loop); polygons:
 ``geometry_msgs/Polygon`` <-> ``(N, 2)`` float64 arrays in metres; grasps:
-``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``.
+``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``; poses (4, 4) ->
+``geometry_msgs/TransformStamped`` (/tf) and ``Pose``.
 Used by all the fourpin nodes, so it lives in one place (this package).
 """
 
@@ -16,9 +17,10 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Point32, Polygon
+from geometry_msgs.msg import Point, Point32, Polygon, Pose, Quaternion, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image
 
+from fourpin.frames import quat_from_matrix
 from fourpin.gripper import GripperParams
 from fourpin.planner import PlannedGrasp
 from fourpin_msgs.msg import Grasp
@@ -79,6 +81,31 @@ def camera_info_msg(k: np.ndarray, width: int, height: int, stamp: Time | None =
     msg.r = np.eye(3).ravel()
     msg.p = np.hstack([k, np.zeros((3, 1))]).ravel()
     return msg
+
+
+def transform_to_msg(parent: str, child: str, t: np.ndarray,
+                     stamp: Time | None = None) -> TransformStamped:
+    """Build the ``TransformStamped`` of ``child``'s pose ``t`` (4, 4, m) in ``parent``."""
+    msg = TransformStamped()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id, msg.child_frame_id = parent, child
+    tr = msg.transform.translation
+    tr.x, tr.y, tr.z = (float(v) for v in t[:3, 3])
+    msg.transform.rotation = _quaternion(t)
+    return msg
+
+
+def pose_to_msg(t: np.ndarray) -> Pose:
+    """Build the ``geometry_msgs/Pose`` of a 4x4 pose (m)."""
+    msg = Pose(orientation=_quaternion(t))
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in t[:3, 3])
+    return msg
+
+
+def _quaternion(t: np.ndarray) -> Quaternion:
+    x, y, z, w = (float(v) for v in quat_from_matrix(np.asarray(t)[:3, :3]))
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def polygon_to_msg(poly: np.ndarray) -> Polygon:

@@ -1,8 +1,10 @@
 """
-The one ``main`` of a fourpin node, and the one way its services answer.
+The one ``main`` of a fourpin node, its parameters, and the one way its services answer.
 
-``run_node``: init, spin, clean shutdown (as in ros2/demos); ``serve``: success and a
-message, never an exception.
+``run_node``: init, spin, clean shutdown (as in ros2/demos); ``declare_parameters``: the
+node's ROS parameters with their defaults from ``share/<package>/config/<node>.yaml`` (a
+``ros__parameters`` file, installed by colcon, so an installed workspace runs from anywhere);
+``serve``: success and a message, never an exception.
 """
 
 from __future__ import annotations
@@ -10,9 +12,13 @@ from __future__ import annotations
 import sys
 import traceback
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import rclpy
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
@@ -55,6 +61,33 @@ def run_node(make: Callable[[], Node], name: str, args: list[str] | None = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def defaults_path(package: str, node_name: str) -> Path:
+    """Return the installed parameter file ``share/<package>/config/<node_name>.yaml``."""
+    return Path(get_package_share_directory(package)) / 'config' / f'{node_name}.yaml'
+
+
+def declare_parameters(node: Node, package: str, executable: str,
+                       descriptors: dict[str, ParameterDescriptor]) -> None:
+    """
+    Declare the node's parameters, each with its descriptor and its default from the file.
+
+    ``executable`` names the file (a renamed node keeps its defaults). The defaults are
+    the ``/**: ros__parameters`` of :func:`defaults_path` (the format of ``--params-file``,
+    which still overrides them, as ``-p`` does). ValueError when the file and
+    ``descriptors`` do not name the same parameters.
+    """
+    path = defaults_path(package, executable)
+    try:
+        values = yaml.safe_load(path.read_text())['/**']['ros__parameters']
+    except (OSError, KeyError, TypeError) as e:
+        raise ValueError(f'{path}: no /**: ros__parameters defaults ({e})') from e
+    if set(values) != set(descriptors):
+        raise ValueError(f'{path}: parameters {sorted(values)} are not the node\'s '
+                         f'{sorted(descriptors)}')
+    for name, descriptor in descriptors.items():
+        node.declare_parameter(name, values[name], descriptor)
 
 
 def serve(node: Node, name: str, work: Callable[[], str], res: Any) -> Any:

@@ -10,11 +10,13 @@ from fourpin_ros.conversions import (
     msg_to_image,
     msg_to_polygon,
     polygon_to_msg,
+    transform_to_msg,
 )
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 
 from fourpin import shapes
+from fourpin.frames import rot_z, top_down
 from fourpin.planner import plan
 from fourpin.vision.camera import CameraModel
 
@@ -85,3 +87,17 @@ def test_grasp_round_trip():
     np.testing.assert_allclose(back.pose, best.pose)
     np.testing.assert_allclose(back.pins, best.pins)
     assert back.form_closure == best.form_closure and back.gqs == pytest.approx(best.gqs)
+
+
+def test_transform_message_carries_the_pose():
+    """A 4x4 pose becomes a TransformStamped whose quaternion rotates vectors the same way."""
+    t = top_down(0.4, -0.1, 0.25, yaw=0.7) @ rot_z(0.2)
+    msg = transform_to_msg('world', 'gripper_frame', t)
+    assert (msg.header.frame_id, msg.child_frame_id) == ('world', 'gripper_frame')
+    tr, q = msg.transform.translation, msg.transform.rotation
+    assert (tr.x, tr.y, tr.z) == pytest.approx(tuple(t[:3, 3]))
+    w, v = q.w, np.array([q.x, q.y, q.z])
+    assert w * w + v @ v == pytest.approx(1.0)
+    x = np.array([0.3, -0.2, 0.5])      # x' = x + 2w (v x x) + 2 v x (v x x)
+    rotated = x + 2 * w * np.cross(v, x) + 2 * np.cross(v, np.cross(v, x))
+    assert rotated == pytest.approx(t[:3, :3] @ x)

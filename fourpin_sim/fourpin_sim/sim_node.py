@@ -7,7 +7,11 @@ fast as the CPU allows, in chunks of ``fast_chunk`` s of simulated time); nodes 
 ``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
 camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the
 six UR5e joints, then the gripper's) at their own rates, and ``/clock``; header stamps
-come from the node's clock (the simulated time with ``use_sim_time``). Follows
+come from the node's clock (the simulated time with ``use_sim_time``). The robot model and
+its frames as robot_state_publisher would give them: ``/robot_description`` (the URDF the
+simulation loads, latched), ``/tf_static`` (world -> base_link, the URDF's fixed joints,
+camera_link -> camera_optical_frame, the frame of the images) and ``/tf`` with the joint
+states (the moving joints, and world -> object). Follows
 ``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
 driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object``, ``/sim/disturb``
 (a random or an exact push, or with ``certify`` the certification of the grasp:
@@ -32,8 +36,9 @@ from fourpin_ros.conversions import (
     msg_to_polygon,
     polygon_key,
     polygon_to_msg,
+    transform_to_msg,
 )
-from fourpin_ros.node import run_node, serve
+from fourpin_ros.node import declare_parameters, run_node, serve
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -47,12 +52,13 @@ from fourpin import kinematics, random_objects, shapes
 from fourpin import polygon as fp_polygon
 from fourpin.forces import Push, random_push
 from fourpin.gripper import GripperParams
+from fourpin.robot_model import RobotModel
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.objects import frame_pose
 from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
+from tf2_msgs.msg import TFMessage
 
-CAMERA_FRAME = 'camera_link'
 SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
 
@@ -104,27 +110,31 @@ class SimNode(Node):
     def __init__(self) -> None:
         """Declare parameters, build the cell, create publishers, timers, services."""
         super().__init__('sim_node')
-        self.declare_parameter('real_time_factor', 1.0, _range(
-            0.0, 100.0, 'Simulated seconds per wall second (>= 1: real time or faster; '
-            '0: as fast as the CPU allows; then run the other nodes with use_sim_time).'))
-        self.declare_parameter('fast_chunk', 0.02, _range(
-            0.002, 1.0, 'Simulated seconds per physics tick at real_time_factor 0.',
-            read_only=True))
-        self.declare_parameter('step_rate', 100.0, _range(
-            10.0, 1000.0, 'Physics timer rate, Hz of wall time.', read_only=True))
-        self.declare_parameter('camera_rate', 30.0, _range(
-            0.0, 120.0, 'Camera image rate, Hz of wall time (0: no images).', read_only=True))
-        self.declare_parameter('joint_state_rate', 50.0, _range(
-            1.0, 500.0, 'Joint state rate, Hz of wall time.', read_only=True))
-        self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='Seed of the initial object pose.', read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        self.declare_parameter('initial_object', 'H', ParameterDescriptor(
-            description="Shape spawned at start-up (a name of fourpin.shapes; '' for none).",
-            read_only=True))
+        declare_parameters(self, 'fourpin_sim', 'sim_node', {
+            'real_time_factor': _range(0.0, 100.0, (
+                'Simulated seconds per wall second (>= 1: real time or faster; 0: as fast '
+                'as the CPU allows; then run the other nodes with use_sim_time).')),
+            'fast_chunk': _range(0.002, 1.0, 'Simulated seconds per physics tick at '
+                                 'real_time_factor 0.', read_only=True),
+            'step_rate': _range(10.0, 1000.0, 'Physics timer rate, Hz of wall time.',
+                                read_only=True),
+            'camera_rate': _range(0.0, 120.0, 'Camera image rate, Hz of wall time (0: no '
+                                  'images).', read_only=True),
+            'joint_state_rate': _range(1.0, 500.0, 'Joint state (and /tf) rate, Hz of wall '
+                                       'time.', read_only=True),
+            'seed': ParameterDescriptor(
+                description='Seed of the initial object pose.', read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
+            'initial_object': ParameterDescriptor(
+                description="Shape spawned at start-up (a name of fourpin.shapes; '' for "
+                            'none).', read_only=True),
+        })
 
         self.cell = GraspCell()
+        self._frames = self.cell.cfg['frames']
+        self._model = RobotModel.load()
         self._joints: JointState | None = None
+        self._object_pose: np.ndarray | None = None   # T_WO sampled with the joints
         self._behind_warned = False
         self._frame: tuple[np.ndarray, Image] | None = None
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -135,6 +145,11 @@ class SimNode(Node):
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', 10)  # relative: one per cell
         self._object_pub = self.create_publisher(String, 'sim/object', obj_qos)
+        # as robot_state_publisher and tf2_ros's broadcasters: latched description and
+        # static frames (one message holds them all), /tf reliable with depth 100
+        self._description_pub = self.create_publisher(String, 'robot_description', obj_qos)
+        self._tf_static_pub = self.create_publisher(TFMessage, 'tf_static', obj_qos)
+        self._tf_pub = self.create_publisher(TFMessage, 'tf', 100)
         self.create_subscription(JointTrajectory,
                                  'scaled_joint_trajectory_controller/joint_trajectory',
                                  self._on_trajectory, 10)
@@ -145,7 +160,9 @@ class SimNode(Node):
         self.create_service(GraspState, 'sim/grasp_state', self._on_grasp_state)
 
         cam = self.cell.camera_model()
-        self._info = camera_info_msg(cam.K, cam.width, cam.height, frame_id=CAMERA_FRAME)
+        self._info = camera_info_msg(cam.K, cam.width, cam.height,
+                                     frame_id=self._frames['camera'])
+        self._publish_model()
         self._wall0, self._sim0 = time.monotonic(), self.cell.time
         # wall-clock timers: with use_sim_time the node clock is the /clock this node drives
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -220,20 +237,40 @@ class SimNode(Node):
             return sim_stamp(self.cell.time)
         return self.get_clock().now().to_msg()
 
+    def _publish_model(self) -> None:
+        """Publish ``robot_description`` and the static frames (both latched)."""
+        self._description_pub.publish(String(data=self._model.text))
+        f, stamp = self._frames, self._stamp()
+        static = [(f['world'], self._model.root, self.cell.arm_model.base),
+                  *self._model.fixed_transforms(),
+                  (f['camera_mount'], f['camera'], np.eye(4))]
+        self._tf_static_pub.publish(TFMessage(transforms=[
+            transform_to_msg(parent, child, t, stamp) for parent, child, t in static]))
+
     def _sample_joints(self) -> None:
-        """Keep the joint state the physics is in now for :meth:`_publish_joints`."""
+        """Keep the joint state (and the object pose) the physics is in now."""
         js = self.cell.joint_state()
         msg = JointState(name=list(js.names), position=js.positions.tolist(),
                          velocity=js.velocities.tolist(), effort=js.efforts.tolist())
         msg.header.stamp = self._stamp()
-        self._joints = msg
+        obj = self.cell.object
+        self._joints, self._object_pose = msg, (
+            None if obj is None else frame_pose(self.cell.world, obj))
 
     def _publish_joints(self, period: float) -> None:
-        """Publish the latest sampled joint state every ``period`` s (wall) until stopped."""
+        """Publish the latest joint state and its /tf every ``period`` s (wall) until stopped."""
         while not self._stop.wait(period):
-            msg = self._joints
-            if msg is not None:
-                self._joint_pub.publish(msg)
+            msg, t_wo = self._joints, self._object_pose
+            if msg is None:
+                continue
+            self._joint_pub.publish(msg)
+            stamp = msg.header.stamp
+            moving = self._model.joint_transforms(dict(zip(msg.name, msg.position,
+                                                           strict=True)))
+            if t_wo is not None:
+                moving.append((self._frames['world'], self._frames['object'], t_wo))
+            self._tf_pub.publish(TFMessage(transforms=[
+                transform_to_msg(parent, child, t, stamp) for parent, child, t in moving]))
 
     def _scene(self) -> np.ndarray:
         """Return what the camera view depends on: the joint positions and the object pose."""
@@ -247,7 +284,8 @@ class SimNode(Node):
         scene = self._scene()
         if (self._frame is None or self._frame[0].shape != scene.shape
                 or np.abs(self._frame[0] - scene).max() > SCENE_TOL):  # render what changed
-            self._frame = (scene, image_to_msg(self.cell.camera_image(), frame_id=CAMERA_FRAME))
+            self._frame = (scene, image_to_msg(self.cell.camera_image(),
+                                               frame_id=self._frames['camera']))
         msg = self._frame[1]
         msg.header.stamp = stamp
         self._image_pub.publish(msg)

@@ -28,6 +28,7 @@ _COMMANDS: list[str] = [
     "fourpin.evaluation.table1",
     "fourpin.evaluation.table2",
     "fourpin.evaluation.figures",
+    "fourpin.evaluation.animate",
     "fourpin.learn.cli",
 ]
 

@@ -6,6 +6,7 @@ Engine-free: the ROS controller and the simulated cell build the same poses from
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 
 def rot_z(angle: float) -> np.ndarray:
@@ -30,3 +31,8 @@ FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])
 def top_down(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     """World pose of a gripper frame at (x, y, z) m looking down (z_G = -z_W), turned by yaw."""
     return translation(x, y, z) @ rot_z(yaw) @ FLIP_X
+
+
+def quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) -> unit quaternion (x, y, z, w)."""
+    return Rotation.from_matrix(np.asarray(r, float)).as_quat()

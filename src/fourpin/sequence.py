@@ -145,6 +145,7 @@ class Trial:
     params: tuple[float, ...] = ()    # (p1, p2, q, r) m of the last close, q as measured
     pose: tuple[float, ...] = ()      # its planned pose of {V} in the executed {G}
     contacts: tuple[bool, ...] = ()   # pins f1..f4 touching the object after that close
+    object_pose: tuple[float, ...] = ()  # (x, y m, gamma rad) object frame in {G} after it
 
 
 class GraspSequence:
@@ -302,7 +303,8 @@ class GraspSequence:
             if out is None:
                 return {}
             p1, p2, _, r = out.params
-            return {"params": (p1, p2, out.q, r), "pose": out.pose, "contacts": out.contacts}
+            return {"params": (p1, p2, out.q, r), "pose": out.pose, "contacts": out.contacts,
+                    "object_pose": out.pose_in_gripper}
 
         def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
                  grasped: bool = False, held: bool = False, held_any: bool = False,

@@ -1,4 +1,4 @@
-"""Argument parsing of the ``ros2`` command and the ``run``, ``node`` and ``interface`` verbs."""
+"""Argument parsing of the ``ros2`` command and the ``run`` and ``interface`` verbs."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import argparse
 import os
 import shlex
 import sys
-import time
 from pathlib import Path
 
 from ros2lite import __version__
@@ -33,17 +32,6 @@ def run(args: argparse.Namespace) -> int:
     os.execvp(cmd[0], cmd)
 
 
-def node_list(args: argparse.Namespace) -> int:
-    """Print the nodes of the graph, sorted (hidden ones with ``-a``)."""
-    from ros2lite.graph import cli_node, node_names
-
-    with cli_node() as node:
-        time.sleep(args.spin_time)
-        names = node_names(node, args.all)
-    print(len(names) if args.count_nodes else "\n".join(names))
-    return 0
-
-
 def interface_show(args: argparse.Namespace) -> int:
     """Print the definition of a message, service or action type."""
     from ros2lite.interfaces import show
@@ -54,13 +42,13 @@ def interface_show(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ros2`` argument parser with all verbs."""
-    from ros2lite import service, topic
-    from ros2lite.graph import add_spin_time
+    from ros2lite import action, bag, node, param, service, topic
 
     parser = argparse.ArgumentParser(
         prog="ros2",
         description="ros2 is an extensible command-line tool for ROS 2 "
-                    f"(ros2lite {__version__}: run, service, topic, node, interface).",
+                    f"(ros2lite {__version__}: run, service, topic, node, param, action, "
+                    "interface, bag).",
     )
     verbs = parser.add_subparsers(title="Commands", metavar="Call `ros2 <command> -h`")
     parser.set_defaults(func=lambda _a: parser.print_help() or 0)
@@ -75,18 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Pass arbitrary arguments to the executable (e.g. --ros-args ...)")
     p.set_defaults(func=run)
 
+    bag.add_parser(verbs)
     service.add_parser(verbs)
     topic.add_parser(verbs)
-
-    p = verbs.add_parser("node", help="Various node related sub-commands")
-    sub = p.add_subparsers(title="Commands", metavar="Call `ros2 node <command> -h`")
-    p.set_defaults(func=lambda _a, p=p: p.print_help() or 0)
-    q = sub.add_parser("list", help="Output a list of available nodes")
-    q.add_argument("-a", "--all", action="store_true", help="Display all nodes even hidden ones")
-    q.add_argument("-c", "--count-nodes", action="store_true",
-                   help="Only display the number of nodes discovered")
-    add_spin_time(q)
-    q.set_defaults(func=node_list)
+    node.add_parser(verbs)
+    param.add_parser(verbs)
+    action.add_parser(verbs)
 
     p = verbs.add_parser("interface", help="Show information about ROS interfaces")
     sub = p.add_subparsers(title="Commands", metavar="Call `ros2 interface <command> -h`")
@@ -106,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:
+    except (ValueError, RuntimeError) as exc:  # RuntimeError: a failed call, as ros2cli's
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):

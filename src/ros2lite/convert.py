@@ -1,13 +1,15 @@
 """YAML values <-> ROS messages through rclpy's message introspection.
 
 ``set_fields`` fills a message from a YAML mapping (nested messages, fixed arrays,
-bounded and unbounded sequences); every error names the offending field path.
+bounded and unbounded sequences); every error names the offending field path. Given a
+``stamps`` list it also takes ros2cli's ``header: auto`` and ``stamp: now`` values.
 ``to_yaml`` renders a message like ros2cli's ``topic echo``.
 """
 
 from __future__ import annotations
 
 import array
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -55,9 +57,17 @@ def message_type_name(msg_or_cls: Any) -> str:
     return f"{pkg}/{kind}/{cls.__name__}"
 
 
-def set_fields(msg: Any, values: dict[str, Any], path: str = "") -> Any:
+# Called with a builtin_interfaces/msg/Time to fill a ``header: auto`` / ``stamp: now`` field.
+StampSetter = Callable[[Any], None]
+
+
+def set_fields(msg: Any, values: dict[str, Any], path: str = "",
+               stamps: list[StampSetter] | None = None) -> Any:
     """Set the fields of ``msg`` from ``values`` (a YAML mapping), recursively; returns msg.
 
+    With a ``stamps`` list, a std_msgs/Header given as ``auto`` and a
+    builtin_interfaces/Time given as ``now`` are left to be stamped: a setter for each
+    is appended to ``stamps`` (ros2cli's ``expand_header_auto``/``expand_time_now``).
     Raises ValueError naming the field path for an unknown field (listing the valid
     ones), a value of the wrong type, a wrong array length or an out-of-range integer.
     """
@@ -73,7 +83,7 @@ def set_fields(msg: Any, values: dict[str, Any], path: str = "") -> Any:
                 f"'{message_type_name(msg)}' has no field '{where}'; "
                 f"valid fields: {', '.join(fields) or '(none)'}"
             )
-        converted = _convert(fields[name], value, where, getattr(msg, name))
+        converted = _convert(fields[name], value, where, getattr(msg, name), stamps)
         try:
             setattr(msg, name, converted)
         except (AssertionError, TypeError, ValueError) as exc:
@@ -81,11 +91,17 @@ def set_fields(msg: Any, values: dict[str, Any], path: str = "") -> Any:
     return msg
 
 
-def _convert(kind: Any, value: Any, where: str, current: Any) -> Any:
+def _convert(kind: Any, value: Any, where: str, current: Any,
+             stamps: list[StampSetter] | None) -> Any:
     """Convert one YAML value to what the field of rosidl type ``kind`` accepts."""
     if isinstance(kind, idl.NamespacedType):
         nested = type(current)() if current is not None else _class_of(kind)()
-        return set_fields(nested, value, where)
+        if (stamps is not None and isinstance(value, str)
+                and (kind.namespaced_name(), value) in _STAMPED):
+            # the message keeps a reference to ``nested``: stamping it later updates it
+            stamps.append(_stamp_setter(nested))
+            return nested
+        return set_fields(nested, value, where, stamps)
     if isinstance(kind, idl.AbstractNestedType):
         if not isinstance(value, (list, tuple)):
             raise ValueError(f"field '{where}' needs a list, got {value!r}")
@@ -96,7 +112,7 @@ def _convert(kind: Any, value: Any, where: str, current: Any) -> Any:
                 f"field '{where}' takes at most {kind.maximum_size} items, got {len(value)}"
             )
         inner = kind.value_type
-        return [_convert(inner, v, f"{where}[{i}]", None) for i, v in enumerate(value)]
+        return [_convert(inner, v, f"{where}[{i}]", None, stamps) for i, v in enumerate(value)]
     if isinstance(kind, idl.AbstractGenericString):
         if isinstance(value, (dict, list, tuple)) or value is None:
             raise ValueError(f"field '{where}' needs a string, got {value!r}")
@@ -106,6 +122,17 @@ def _convert(kind: Any, value: Any, where: str, current: Any) -> Any:
             raise ValueError(f"field '{where}' takes at most {kind.maximum_size} characters")
         return str(value)
     return _basic(kind.typename, value, where)
+
+
+_STAMPED = {(("std_msgs", "msg", "Header"), "auto"), (("builtin_interfaces", "msg", "Time"), "now")}
+
+
+def _stamp_setter(target: Any) -> StampSetter:
+    """A setter stamping ``target``: a Header's ``stamp``, or a Time itself."""
+    def set_stamp(now: Any) -> None:
+        time = target.stamp if hasattr(target, "stamp") else target
+        time.sec, time.nanosec = now.sec, now.nanosec
+    return set_stamp
 
 
 def _basic(typename: str, value: Any, where: str) -> Any:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -12,7 +13,10 @@ from typing import TypeVar
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ros2lite.qos import adapt_to_publishers
 
 T = TypeVar("T")
 
@@ -22,13 +26,23 @@ DEFAULT_SPIN_TIME = 3.0
 
 
 @contextmanager
-def cli_node() -> Iterator[Node]:
-    """A hidden node (``_ros2lite_<pid>``) for one command; rclpy is shut down after."""
+def cli_node(use_sim_time: bool = False) -> Iterator[Node]:
+    """A hidden node (``_ros2lite_<pid>``) for one command; rclpy is shut down after.
+
+    With ``use_sim_time`` its clock (``node.get_clock()``, its timers) follows /clock;
+    it is spun until the first /clock message (DEFAULT_SPIN_TIME s at most), as ros2cli's
+    node is spun for its spin time before the verb runs.
+    """
     rclpy.init()
     node = rclpy.create_node(
-        f"_ros2lite_{os.getpid()}", start_parameter_services=False, enable_rosout=False
+        f"_ros2lite_{os.getpid()}", start_parameter_services=False, enable_rosout=False,
+        parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
     )
     try:
+        deadline = time.monotonic() + DEFAULT_SPIN_TIME
+        while (use_sim_time and node.get_clock().now().nanoseconds == 0
+               and time.monotonic() < deadline):
+            rclpy.spin_once(node, timeout_sec=0.05)
         yield node
     finally:
         node.destroy_node()
@@ -81,21 +95,27 @@ def subscription_qos(node: Node, topic: str, depth: int, reliability: str | None
     """A QoS matching the topic's publishers, as ros2cli chooses it; explicit values win.
 
     Reliable (transient local) only when every publisher offers it, so that the
-    subscription matches all of them.
+    subscription matches all of them; reliable and volatile without publishers.
     """
-    infos = node.get_publishers_info_by_topic(topic)
-    offered = [i.qos_profile for i in infos]
-    rel = ReliabilityPolicy.RELIABLE
-    if offered and any(q.reliability != ReliabilityPolicy.RELIABLE for q in offered):
-        rel = ReliabilityPolicy.BEST_EFFORT
-    dur = DurabilityPolicy.VOLATILE
-    if offered and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered):
-        dur = DurabilityPolicy.TRANSIENT_LOCAL
-    return QoSProfile(
-        depth=depth,
-        reliability=ReliabilityPolicy[reliability.upper()] if reliability else rel,
-        durability=DurabilityPolicy[durability.upper()] if durability else dur,
-    )
+    offered = [i.qos_profile for i in node.get_publishers_info_by_topic(topic)]
+    qos = adapt_to_publishers(QoSProfile(depth=depth), offered)
+    if reliability:
+        qos.reliability = ReliabilityPolicy[reliability.upper()]
+    if durability:
+        qos.durability = DurabilityPolicy[durability.upper()]
+    return qos
+
+
+def fail(message: str) -> int:
+    """Print ``message`` (ros2cli's wording for a failed verb) to stderr; returns status 1."""
+    print(message, file=sys.stderr)
+    return 1
+
+
+def add_use_sim_time(parser: argparse.ArgumentParser) -> None:
+    """ros2cli's ``-s/--use-sim-time`` option (the node's clock follows /clock)."""
+    parser.add_argument("-s", "--use-sim-time", action="store_true",
+                        help="Enable ROS simulation time")
 
 
 def add_spin_time(parser: argparse.ArgumentParser) -> None:

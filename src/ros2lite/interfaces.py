@@ -26,7 +26,7 @@ def split_type(type_name: str, kind: str | None = None) -> tuple[str, str, str]:
 
 
 def get_type(type_name: str, kind: str) -> type:
-    """Import the Python class of a ``msg`` or ``srv`` type, e.g. ``std_msgs/msg/String``.
+    """Import the class of a ``msg``, ``srv`` or ``action`` type, e.g. ``std_msgs/msg/String``.
 
     Raises ValueError naming the type when its package or class cannot be imported.
     """
@@ -39,8 +39,8 @@ def get_type(type_name: str, kind: str) -> type:
         ) from None
     cls = getattr(module, name, None)
     if not isinstance(cls, type):
-        known = sorted(n for n in dir(module) if n[:1].isupper() and not n.startswith("_"))
-        known = [n for n in known if not n.endswith(("_Request", "_Response", "_Event"))]
+        # interface names have no "_": leave out Name_Request, Name_Goal, Name_Feedback ...
+        known = sorted(n for n in dir(module) if n[:1].isupper() and "_" not in n)
         raise ValueError(
             f"unknown {kind} type '{type_name}': {pkg}/{kind} has {', '.join(known) or 'none'}"
         )

@@ -1,31 +1,31 @@
-"""``ros2 topic list|echo|hz|pub``."""
+"""``ros2 topic list|info|echo|hz|pub``."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections import deque
 
-import numpy as np
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import qos_profile_sensor_data
 
-from ros2lite.convert import fields_of, parse_yaml, set_fields, to_yaml
+from ros2lite.convert import StampSetter, fields_of, parse_yaml, set_fields, to_yaml
 from ros2lite.graph import (
     absolute,
     add_spin_time,
+    add_use_sim_time,
     cli_node,
+    fail,
     is_hidden,
     poll,
-    subscription_qos,
     topic_types,
 )
 from ros2lite.interfaces import get_type
-
-_RELIABILITY = ("reliable", "best_effort")
-_DURABILITY = ("volatile", "transient_local")
+from ros2lite.qos import add_qos_arguments, choose_qos, profile_from_args
 
 
 def list_(args: argparse.Namespace) -> int:
@@ -42,16 +42,21 @@ def list_(args: argparse.Namespace) -> int:
     return 0
 
 
-def _message_class(node: Node, topic: str, type_name: str | None, spin_time: float) -> type:
-    """The message class of ``topic``: the given type, or the one found on the graph."""
-    if type_name:
-        return get_type(type_name, "msg")
+def _message_class(node: Node, topic: str, spin_time: float, wait: bool) -> type:
+    """The message class of the type found on the graph for ``topic``, as ros2cli finds it.
+
+    After ``spin_time`` s without it ros2cli warns; then ``wait`` (hz) waits on, else
+    (echo) a ValueError says the type could not be determined.
+    """
     types = poll(lambda: topic_types(node, topic), spin_time)
     if not types:
-        print(f"WARNING: topic [{topic}] does not appear to be published yet", file=sys.stderr)
+        print(f"WARNING: topic [{topic}] does not appear to be published yet", flush=True)
+        if not wait:
+            raise ValueError("Could not determine the type for the passed topic")
         types = poll(lambda: topic_types(node, topic), None)
     if len(types) > 1:
-        raise ValueError(f"topic '{topic}' has several types ({', '.join(types)}): name one")
+        raise ValueError(f"Cannot echo topic '{topic}', as it contains more than one type: "
+                         f"[{', '.join(types)}]")
     return get_type(types[0], "msg")
 
 
@@ -76,10 +81,13 @@ def echo(args: argparse.Namespace) -> int:
     topic = absolute(args.topic_name)
     truncate = None if args.full_length else args.truncate_length
     with cli_node() as node:
-        cls = _message_class(node, topic, args.message_type, args.spin_time)
+        if args.message_type:
+            cls = get_type(args.message_type, "msg")
+            # discovery of the publishers the QoS adapts to (ros2cli's spin time)
+            poll(lambda: node.get_publishers_info_by_topic(topic), args.spin_time)
+        else:
+            cls = _message_class(node, topic, args.spin_time, wait=False)
         path = _field_path(cls, args.field)
-        qos = subscription_qos(node, topic, args.qos_depth, args.qos_reliability,
-                               args.qos_durability)
         received = []
 
         def show(msg: object) -> None:
@@ -90,78 +98,154 @@ def echo(args: argparse.Namespace) -> int:
             sys.stdout.flush()
             received.append(True)
 
-        node.create_subscription(cls, topic, show, qos)
+        node.create_subscription(cls, topic, show, choose_qos(node, topic, args))
         while rclpy.ok() and not (args.once and received):
             rclpy.spin_once(node, timeout_sec=0.1)
     return 0
 
 
+class _Rate:
+    """Receive times of a topic over a window of intervals, as ros2cli's ROSTopicHz keeps them.
+
+    ``window`` is the number of intervals between messages (not of messages); a report
+    is due once per second of the clock that stamps the messages.
+    """
+
+    def __init__(self, clock: Clock, window: int) -> None:
+        self._clock = clock
+        self._intervals: deque[int] = deque(maxlen=window)  # ns
+        self._last = -1  # ns, receive time of the last message
+        self._reported = 0  # ns, the last message's time at the last report
+
+    def tick(self) -> None:
+        """Record a message received now."""
+        now = self._clock.now().nanoseconds
+        if now == 0:  # simulated time not received yet, or reset to zero
+            if self._intervals:
+                print("time has reset, resetting counters", flush=True)
+                self._intervals.clear()
+            return
+        if self._last < 0 or self._last > now:  # first message, or time jumped back
+            self._intervals.clear()
+        else:
+            self._intervals.append(now - self._last)
+        self._last = now
+
+    def report(self) -> str | None:
+        """ros2cli's rate block when a second passed since the last one, else None."""
+        if not self._intervals:
+            return None
+        if not self._reported:
+            self._reported = self._last
+            return None
+        if self._last < self._reported + 1_000_000_000:
+            return None
+        self._reported = self._last
+        dt = [d * 1e-9 for d in self._intervals]
+        mean = sum(dt) / len(dt)
+        std = math.sqrt(sum((d - mean) ** 2 for d in dt) / len(dt))
+        rate = 1.0 / mean if mean > 0 else 0.0
+        return (f"average rate: {rate:.3f}\n\tmin: {min(dt):.3f}s max: {max(dt):.3f}s "
+                f"std dev: {std:.5f}s window: {len(dt)}")
+
+
 def hz(args: argparse.Namespace) -> int:
     """Print the receive rate of a topic about once a second (statistics over a window)."""
     topic = absolute(args.topic_name)
-    with cli_node() as node:
-        cls = _message_class(node, topic, None, args.spin_time)
-        qos = subscription_qos(node, topic, 10, None, None)
-        stamps: deque[float] = deque(maxlen=args.window + 1)
-        count = [0]
-
-        def tick(_raw: bytes) -> None:
-            stamps.append(time.monotonic())
-            count[0] += 1
-
-        node.create_subscription(cls, topic, tick, qos, raw=True)
-        reports, last_count = 0, 0
-        next_report = time.monotonic() + 1.0
+    with cli_node(args.use_sim_time) as node:
+        cls = _message_class(node, topic, args.spin_time, wait=True)
+        clock = Clock(clock_type=ClockType.SYSTEM_TIME) if args.use_wtime else node.get_clock()
+        rate = _Rate(clock, args.window_size)
+        node.create_subscription(cls, topic, lambda _raw: rate.tick(), qos_profile_sensor_data,
+                                 raw=True)
+        reports = 0
         while rclpy.ok() and (args.reports is None or reports < args.reports):
-            rclpy.spin_once(node, timeout_sec=0.05)
-            if time.monotonic() < next_report:
-                continue
-            next_report += 1.0
-            if count[0] == last_count or len(stamps) < 2:
-                print("no new messages", flush=True)
-                continue
-            last_count = count[0]
-            dt = np.diff(np.asarray(stamps))
-            print(f"average rate: {1.0 / dt.mean():.3f}\n"
-                  f"\tmin: {dt.min():.3f}s max: {dt.max():.3f}s std dev: {dt.std():.5f}s "
-                  f"window: {len(stamps)}", flush=True)
-            reports += 1
+            rclpy.spin_once(node, timeout_sec=0.1)
+            text = rate.report()
+            if text:
+                print(text, flush=True)
+                reports += 1
     return 0
 
 
 def pub(args: argparse.Namespace) -> int:
-    """Publish a message built from YAML values once, N times or at a rate."""
+    """Publish a message built from YAML values once, N times or at a rate.
+
+    ``header: auto`` and ``stamp: now`` values are stamped with the node's clock at
+    every publish (simulated time with ``-s``).
+    """
     cls = get_type(args.message_type, "msg")
+    stamps: list[StampSetter] = []
     try:
-        msg = set_fields(cls(), parse_yaml(args.values))
+        msg = set_fields(cls(), parse_yaml(args.values), stamps=stamps)
     except ValueError as exc:
         print(f"Failed to populate field: {exc}", file=sys.stderr)
         return 1
     times = 1 if args.once else args.times
     wait = args.wait_matching_subscriptions
     wait = (1 if times else 0) if wait is None else wait
-    qos = QoSProfile(
-        depth=args.qos_depth,
-        reliability=ReliabilityPolicy[args.qos_reliability.upper()],
-        durability=DurabilityPolicy[args.qos_durability.upper()],
-    )
-    with cli_node() as node:
-        publisher = node.create_publisher(cls, absolute(args.topic_name), qos)
+    with cli_node(args.use_sim_time) as node:
+        publisher = node.create_publisher(cls, absolute(args.topic_name), profile_from_args(args))
         if wait:
             print(f"Waiting for at least {wait} matching subscription(s)...", flush=True)
             poll(lambda: publisher.get_subscription_count() >= wait, None)
         print("publisher: beginning loop", flush=True)
         count = 0
-        while rclpy.ok():
+
+        def publish() -> None:
+            nonlocal count
+            now = node.get_clock().now().to_msg()
+            for stamp in stamps:
+                stamp(now)
             count += 1
-            publisher.publish(msg)
             if args.print and (count == 1 or count % args.print == 0):
                 print(f"publishing #{count}: {msg!r}\n", flush=True)
-            if times and count >= times:
-                break
-            time.sleep(1.0 / args.rate)
+            publisher.publish(msg)
+
+        publish()
+        if times != 1:
+            node.create_timer(1.0 / args.rate, publish)  # the node's clock: sim time with -s
+            while rclpy.ok() and not (times and count >= times):
+                rclpy.spin_once(node, timeout_sec=0.1)
         time.sleep(args.keep_alive)  # let reliable delivery finish before the node goes
     return 0
+
+
+def info(args: argparse.Namespace) -> int:
+    """Print a topic's type and endpoint counts (``-v``: every endpoint and its QoS)."""
+    topic = absolute(args.topic_name)
+    with cli_node() as node:
+        time.sleep(args.spin_time)
+        types = topic_types(node, topic)
+        if not types:
+            return fail(f"Unknown topic '{topic}'")
+        end = "\n\n" if args.verbose else "\n"
+        print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
+        print(f"Publisher count: {node.count_publishers(topic)}", end=end)
+        if args.verbose:
+            for endpoint in node.get_publishers_info_by_topic(topic):
+                print(endpoint, end=end)  # rclpy's TopicEndpointInfo text is ros2cli's
+        print(f"Subscription count: {node.count_subscribers(topic)}", end=end)
+        if args.verbose:
+            for endpoint in node.get_subscriptions_info_by_topic(topic):
+                print(endpoint, end=end)
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    """argparse type of ``hz --window``: an integer > 0."""
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError("value must be a positive integer")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    """argparse type of ``pub --rate``: a number > 0 (the timer's period is its inverse)."""
+    value = float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError("value must be positive")
+    return value
 
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:
@@ -180,6 +264,15 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     add_spin_time(p)
     p.set_defaults(func=list_)
 
+    p = sub.add_parser("info", help="Print information about a topic")
+    p.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="Prints detailed information like the node name, node namespace, "
+                        "topic type, topic type hash, GUID, and QoS Profile of the publishers "
+                        "and subscribers to this topic")
+    add_spin_time(p)
+    p.set_defaults(func=info)
+
     p = sub.add_parser("echo", help="Output messages from a topic")
     p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
     p.add_argument("message_type", nargs="?", default=None,
@@ -197,17 +290,22 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument("--no-str", action="store_true", help="Don't print string fields")
     p.add_argument("--flow-style", action="store_true",
                    help="Print collections in the flow style (YAML)")
-    _qos_options(p, subscriber=True)
+    add_qos_arguments(p, "subscribe", "sensor_data")
     add_spin_time(p)
     p.set_defaults(func=echo)
 
     p = sub.add_parser("hz", help="Print the average receiving rate to screen")
     p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
-    p.add_argument("--window", "-w", type=int, default=10000,
-                   help="Window size, in # of messages, for calculating rate (default: 10000)")
+    p.add_argument("--window", "-w", dest="window_size", metavar="WINDOW", type=_positive_int,
+                   default=10000,
+                   help="window size, in # of messages, for calculating rate (default: 10000)")
+    p.add_argument("--wall-time", dest="use_wtime", action="store_true",
+                   help="calculates rate using wall time which can be helpful when clock is "
+                        "not published during simulation")
     p.add_argument("--reports", type=int, default=None,
                    help="Exit after this many rate reports (ros2lite; default: run until "
                         "Ctrl-C)")
+    add_use_sim_time(p)
     add_spin_time(p)
     p.set_defaults(func=hz)
 
@@ -216,8 +314,9 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument("message_type", help="Type of the ROS message (e.g. 'std_msgs/String')")
     p.add_argument("values", nargs="?", default="{}",
                    help="Values to fill the message with in YAML format (e.g. 'data: Hello "
-                        "World'), otherwise the message will be published with default values")
-    p.add_argument("-r", "--rate", type=float, default=1.0,
+                        "World'), otherwise the message will be published with default "
+                        "values; 'header: auto' and 'stamp: now' take the current time")
+    p.add_argument("-r", "--rate", type=_positive_float, default=1.0,
                    help="Publishing rate in Hz (default: 1)")
     p.add_argument("-p", "--print", type=int, default=1,
                    help="Only print every N-th published message (default: 1; 0: never)")
@@ -231,20 +330,6 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     p.add_argument("--keep-alive", type=float, default=0.1,
                    help="Keep publishing node alive for N seconds after the last msg "
                         "(default: 0.1)")
-    _qos_options(p, subscriber=False)
+    add_qos_arguments(p, "publish", "default")
+    add_use_sim_time(p)
     p.set_defaults(func=pub)
-
-
-def _qos_options(parser: argparse.ArgumentParser, subscriber: bool) -> None:
-    """``--qos-depth|reliability|durability``; a subscriber adapts to publishers by default."""
-    adapt = "default: adapted to the publishers" if subscriber else None
-    parser.add_argument("--qos-depth", type=int, default=10,
-                        help="Queue size setting to publish / subscribe with (default: 10)")
-    parser.add_argument("--qos-reliability", choices=_RELIABILITY,
-                        default=None if subscriber else "reliable",
-                        help=f"Quality of service reliability setting "
-                             f"({adapt or 'default: reliable'})")
-    parser.add_argument("--qos-durability", choices=_DURABILITY,
-                        default=None if subscriber else "volatile",
-                        help=f"Quality of service durability setting "
-                             f"({adapt or 'default: volatile'})")

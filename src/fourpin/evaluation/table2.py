@@ -52,7 +52,7 @@ import time
 from collections import Counter
 from dataclasses import asdict, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -62,6 +62,9 @@ from fourpin.executors import check as check_executor
 from fourpin.executors import run_jobs
 from fourpin.methods import METHODS, POLICY_METHODS
 from fourpin.sequence import Trial
+
+if TYPE_CHECKING:
+    from fourpin.sim.cell import GraspCell
 
 # Table 2 of the paper: rates as fractions, planning time in s.
 PAPER_ROWS: dict[str, dict[str, Any]] = {
@@ -100,20 +103,23 @@ class Runner:
         self.attempts = attempts
 
     def trial(self, poly: np.ndarray, index: int, k: int, seed: int, force: float,
-              beyond: tuple[float, ...] = ()) -> Trial:
+              beyond: tuple[float, ...] = (), cell: GraspCell | None = None) -> Trial:
         """Spawn object ``index`` (polygon ``poly``) at trial ``k``'s seeded pose in a new
         cell and run the grasp sequence with ``force`` N, then the ``beyond`` forces (N,
-        increasing)."""
+        increasing). ``cell``: that new cell made (and closed) by the caller, e.g. a filmed
+        one (``fourpin animate``)."""
         from fourpin.sequence import GraspSequence
         from fourpin.sim.cell import GraspCell
 
-        cell = GraspCell()
+        own = cell is None
+        cell = GraspCell() if cell is None else cell
         try:
             cell.spawn_object(poly, rng=np.random.default_rng([seed, index, k, 0]))
             return GraspSequence(cell, self.method, self.attempts).trial(index, k, seed, force,
                                                                          beyond)
         finally:
-            cell.close()
+            if own:
+                cell.close()
 
 
 def command_line() -> str:

@@ -6,13 +6,19 @@ the model projects to (u, v) is drawn in column u, row v. The optical frame is {
 (x right = columns, y down = rows, z along the approach axis). Lighting is flat (ambient
 only): the object and table keep exactly the colours of ``config/objects.yaml``, which
 ``fourpin.vision.contour`` segments. Lengths in metres.
+
+:class:`ThirdPersonCamera` films the cell from beside it (``fourpin animate``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 import pybullet as pb
 
+from fourpin import config
 from fourpin import polygon as P
 from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.sim.objects import ObjectFactory, SimObject, set_frame_pose
@@ -122,3 +128,37 @@ class TopViewRenderer:
         """Release the private world."""
         self.objects.close()
         self.world.close()
+
+
+class ThirdPersonCamera:
+    """A camera fixed beside the cell, looking at a point: ``third_person`` of
+    ``config/camera.yaml``. TinyRenderer (CPU, headless) shaded by its light, no shadows:
+    the arm, the pins and the object read in 3D at ~20 ms per 320x240 frame."""
+
+    def __init__(self, world: World, target: Sequence[float], width: int, height: int,
+                 cfg: dict[str, Any] | None = None) -> None:
+        """Look at ``target`` (x, y, z) m in {W} from ``eye_offset`` away; images of
+        ``width`` x ``height`` px."""
+        c = cfg or config.load("camera")["third_person"]
+        if width < 1 or height < 1:
+            raise ValueError(f"image size must be positive, got {width}x{height}")
+        self.world, self.width, self.height = world, int(width), int(height)
+        aim = np.asarray(target, float)
+        eye = aim + np.asarray(c["eye_offset"], float)
+        self._view = pb.computeViewMatrix(eye.tolist(), aim.tolist(), [0.0, 0.0, 1.0],
+                                          physicsClientId=world.client)
+        self._proj = pb.computeProjectionMatrixFOV(
+            float(c["fov_deg"]), self.width / self.height, float(c["near"]), float(c["far"]),
+            physicsClientId=world.client)
+        self._light = [float(v) for v in c["light_direction"]]
+        self._ambient, self._diffuse, self._specular = (float(v) for v in c["light"])
+
+    def render(self) -> np.ndarray:
+        """(height, width, 3) uint8 RGB of the world now."""
+        _, _, rgba, _, _ = pb.getCameraImage(
+            self.width, self.height, viewMatrix=self._view, projectionMatrix=self._proj,
+            renderer=pb.ER_TINY_RENDERER, shadow=0, lightDirection=self._light,
+            lightAmbientCoeff=self._ambient, lightDiffuseCoeff=self._diffuse,
+            lightSpecularCoeff=self._specular, flags=pb.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.world.client)
+        return np.asarray(rgba, np.uint8).reshape(self.height, self.width, 4)[..., :3].copy()

@@ -29,6 +29,7 @@ from fourpin.forces import Certification, Push
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import GripperParams, default_spec, open_params
 from fourpin.planar import deviation
+from fourpin.robot_model import CELL_URDF
 from fourpin.sim import gripper as G
 from fourpin.sim import ur5e
 from fourpin.sim.camera import InHandCamera
@@ -70,7 +71,7 @@ class GraspCell:
         self.table = self.world.add_table()
         arm = self.cfg["arm"]
         self.arm_model = kinematics.ArmModel.from_config(self.cfg)
-        self.robot = self.world.load_urdf("ur5e_fourpin", self.arm_model.base, fixed=True)
+        self.robot = self.world.load_urdf(CELL_URDF, self.arm_model.base, fixed=True)
         self.arm = ur5e.UR5e(self.world.client, self.robot, self.arm_model.base,
                              float(arm["position_gain"]), float(arm["velocity_gain"]))
         self.gripper = G.FourPinGripper(self.world, self.robot, self.spec)

@@ -62,7 +62,8 @@ class ObjectFactory:
         self.height, self.density = float(cfg["height"]), float(cfg["density"])
         self.color = list(cfg["colours"]["object_rgba"])
 
-    def _obj_file(self, poly: np.ndarray, height: float) -> Path:
+    def obj_file(self, poly: np.ndarray, height: float) -> Path:
+        """The OBJ file of the prism of ``poly`` (m) ``height`` m tall (written once)."""
         key = hashlib.sha1(np.ascontiguousarray(poly).tobytes()).hexdigest()[:16]
         path = Path(self._tmp.name) / f"{key}_{height * 1e6:.0f}um.obj"
         if not path.exists():
@@ -78,8 +79,8 @@ class ObjectFactory:
         """
         poly = P.as_polygon(poly)
         h = self.height
-        path = self._obj_file(poly, h)
-        top = self._obj_file(poly, VISUAL_SLAB)
+        path = self.obj_file(poly, h)
+        top = self.obj_file(poly, VISUAL_SLAB)
         c2 = P.centroid(poly)
         com = np.array([c2[0], c2[1], h / 2])
         mass = self.density * P.area(poly) * h

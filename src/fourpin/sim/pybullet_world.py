@@ -7,16 +7,16 @@ SI units throughout (m, s, kg, N).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial.transform import Rotation
 
 from fourpin import config
-
-URDF_DIR = config.repo_root() / "urdf"
+from fourpin.frames import quat_from_matrix
+from fourpin.robot_model import URDF_DIR
 
 
 class World:
@@ -41,16 +41,24 @@ class World:
             deterministicOverlappingPairs=1, physicsClientId=self.client)
         self.set_gravity(float(phys["gravity"]) if gravity else 0.0)
         self.time = 0.0
+        # called after every physics step (simulated time already advanced), e.g. to film
+        # the world; it must not change the physics
+        self.on_step: Callable[[World], None] | None = None
 
     def set_gravity(self, gz: float) -> None:
         """Set gravity to (0, 0, ``gz``) m/s^2."""
         pb.setGravity(0.0, 0.0, gz, physicsClientId=self.client)
 
     def step(self, n: int = 1) -> None:
-        """Advance the physics by ``n`` fixed time steps."""
-        for _ in range(int(n)):
+        """Advance the physics by ``n`` fixed time steps, calling :attr:`on_step` after each."""
+        t0 = self.time
+        for i in range(1, int(n) + 1):
             pb.stepSimulation(physicsClientId=self.client)
-        self.time += n * self.time_step
+            if self.on_step is not None:
+                self.time = t0 + i * self.time_step
+                self.on_step(self)
+        # the same float as without an observer: a filmed trial runs as an unfilmed one
+        self.time = t0 + n * self.time_step
 
     def steps_for(self, seconds: float) -> int:
         """Number of time steps covering ``seconds`` s of simulated time (at least 1)."""
@@ -125,8 +133,3 @@ def pose_from_pb(pos: Any, quat: Any) -> np.ndarray:
     t[:3, :3] = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
     t[:3, 3] = pos
     return t
-
-
-def quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) -> unit quaternion (x, y, z, w)."""
-    return Rotation.from_matrix(np.asarray(r, float)).as_quat()

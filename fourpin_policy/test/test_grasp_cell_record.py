@@ -1,0 +1,108 @@
+"""
+``grasp_cell --record DIR``: the cell's topics in a rosbag2 MCAP bag, read back by rosbags.
+
+The cell's nodes run as processes on a private ROS domain (``ROS_DOMAIN_ID`` + 9),
+discovery on loopback; the bag is decoded by rosbags (not the library that wrote it), the
+cell's own message types registered from the bag's schema text.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+import yaml
+from fourpin_ros.processes import executable
+
+from fourpin import config, kinematics
+
+rosbags = pytest.importorskip('rosbags')
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+pytestmark = pytest.mark.slow   # real nodes, one grasp each
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 9) % 232
+CELL = ['--objects', 'H', '--trials', '1', '--method', 'planner']
+
+
+def cell_env():
+    """Return the environment of a cell on the test's private domain."""
+    return dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
+def read_bag(bag):
+    """Return the bag's metadata and its messages by topic, decoded by rosbags."""
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    store = get_typestore(Stores.ROS2_JAZZY)
+    messages = {}
+    with Reader(bag) as reader:
+        for conn in reader.connections:
+            if conn.msgtype not in store.fielddefs:
+                store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+            messages[conn.topic] = []
+        for conn, _, raw in reader.messages():
+            messages[conn.topic].append(store.deserialize_cdr(raw, conn.msgtype))
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    assert {topic: len(m) for topic, m in messages.items()} == counts
+    return meta, messages
+
+
+def test_grasp_cell_records_every_topic_of_the_run(tmp_path):
+    """Record a one-grasp run: joint states, camera images and the grasp result are in it."""
+    bag = tmp_path / 'bag'
+    out = subprocess.run([str(executable('fourpin_policy', 'grasp_cell')), *CELL, '--json',
+                          '--record', str(bag), '--log-dir', str(tmp_path / 'logs')],
+                         capture_output=True, text=True, timeout=600, env=cell_env())
+    assert out.returncode == 0, out.stderr[-3000:]
+    (row,) = json.loads(out.stdout)['trials']
+    meta, messages = read_bag(bag)
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['relative_file_paths'] == ['bag_0.mcap']
+    for topic in ('/joint_states', '/camera/image_raw', '/fourpin/grasp_result', '/clock',
+                  '/tf', '/tf_static', '/robot_description'):
+        assert messages.get(topic), f'nothing on {topic}: {sorted(messages)}'
+    assert set(kinematics.JOINT_NAMES) <= set(messages['/joint_states'][-1].name)
+    image = messages['/camera/image_raw'][-1]
+    camera = config.load('camera')
+    assert (image.width, image.height) == (camera['width'], camera['height'])
+    assert len(image.data) == image.step * image.height
+    result = messages['/fourpin/grasp_result'][-1]
+    assert (bool(result.held), bool(result.certified)) == (row['held'], row['certified'])
+    assert row['held'], row['message']
+
+
+def test_interrupted_grasp_cell_still_finishes_its_bag(tmp_path):
+    """Interrupt the cell in the middle of its grasp: exit 130 with a complete bag."""
+    bag = tmp_path / 'bag'
+    proc = subprocess.Popen([str(executable('fourpin_policy', 'grasp_cell')), *CELL,
+                             '--record', str(bag), '--log-dir', str(tmp_path / 'logs')],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=cell_env())
+    lines = []
+
+    def collect():
+        for line in proc.stderr:
+            lines.append(line)
+
+    reader = threading.Thread(target=collect, daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 300
+        # a feedback stage line: the grasp action is under way
+        while not any(line.startswith('[grasp_cell]   ') for line in lines):
+            assert proc.poll() is None and time.monotonic() < deadline, ''.join(lines)
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=120) == 130, ''.join(lines)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    reader.join(timeout=10)
+    meta, messages = read_bag(bag)
+    assert messages.get('/joint_states') and messages.get('/clock'), sorted(messages)
+    assert meta['message_count'] == sum(len(m) for m in messages.values())

@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tf2_msgs</name>
+  <version>0.36.0</version>
+  <description>
+    The TFMessage of /tf and /tf_static, as defined by ROS 2 Jazzy's geometry2/tf2_msgs
+    (same definition, hence the same type hash). fourpin builds it only where the real
+    tf2_msgs is absent (the ros-jazzy-* wheels on PyPI have none); the TF2Error message and
+    the FrameGraph and LookupTransform interfaces of the original are not included.
+  </description>
+  <maintainer email="fourpin@example.com">fourpin developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>geometry_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
