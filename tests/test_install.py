@@ -1,9 +1,11 @@
-"""A plain ``colcon build`` (copies, no symlinks) of the workspace, run from another folder.
+"""A plain ``colcon build`` (copies, no symlinks) of the node packages, run from another folder.
 
-The installed workspace must carry what the nodes read at start-up (their parameter files
-under share/) and work without the checkout's install/ or the current directory: a node
-started with ``ros2 run`` from it serves its service and takes its defaults from the
-installed YAML. Real build, real process, real DDS (private domain, loopback).
+The installed packages must carry what the nodes read at start-up (their parameter files
+under share/) and work without the checkout's builds of them or the current directory: a
+node started with ``ros2 run`` from the new install serves its service and takes its
+defaults from the installed YAML. The interface packages (C type support, minutes to
+build on 2 cores; installed as copies anyway) come from the checkout's install as an
+underlay. Real build, real process, real DDS (private domain, loopback).
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ from __future__ import annotations
 import os
 import random
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,12 +21,13 @@ import pytest
 pytest.importorskip("rclpy")
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILD_TIMEOUT = 900  # s: the message packages' C and Python type support on 2 cores
+BUILD_TIMEOUT = 600  # s
+NODE_PACKAGES = ("fourpin_ros", "fourpin_sim", "fourpin_gqs", "fourpin_policy")
 
 
-def _without_checkout_install(env: dict[str, str]) -> dict[str, str]:
-    """``env`` with the checkout's install/ removed from every search path."""
-    ours = str(ROOT / "install")
+def _without_checkout_nodes(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the checkout's installs of the node packages out of every search path."""
+    ours = tuple(str(ROOT / "install" / pkg) for pkg in NODE_PACKAGES)
     out = dict(env)
     for key in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH", "COLCON_PREFIX_PATH", "PYTHONPATH",
                 "LD_LIBRARY_PATH", "PATH"):
@@ -37,15 +39,14 @@ def _without_checkout_install(env: dict[str, str]) -> dict[str, str]:
 
 @pytest.mark.slow
 def test_a_plain_colcon_build_runs_from_another_directory(tmp_path):
-    """colcon build without --symlink-install; ros2 run from /; defaults from share/."""
-    env = _without_checkout_install(os.environ)
+    """Colcon build without --symlink-install; ros2 run from /; defaults from share/."""
+    env = _without_checkout_nodes(os.environ)
     ws = tmp_path / "ws"
     build = subprocess.run(
         ["colcon", "--log-base", str(ws / "log"), "build", "--base-paths", str(ROOT),
          "--build-base", str(ws / "build"), "--install-base", str(ws / "install"),
-         "--metas", str(ROOT / "colcon.meta"), "--event-handlers", "console_cohesion-",
-         "status-", "--cmake-args", f"-DPython3_EXECUTABLE={sys.executable}",
-         "-DBUILD_TESTING=OFF"],
+         "--packages-select", *NODE_PACKAGES, "--event-handlers", "console_cohesion-",
+         "status-"],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
     assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
     install = ws / "install"

@@ -28,11 +28,11 @@ pytest.importorskip("mcap_ros2")
 import yaml  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from ros2lite_procs import TIMEOUT, ros2, start_ready, stop  # noqa: E402
 from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 
 HELPER = Path(__file__).with_name("ros2lite_helper_node.py")
-TIMEOUT = 60  # s, bound on every wait so that a broken graph fails instead of hanging
 CHATTER = "/ros2lite_test/chatter"
 # A best-effort sensor_msgs/Image stream ("img N", 2x3 mono8 pixels of value N % 256) and
 # a latched (transient local) std_msgs/String published once, under the prefix argv[1].
@@ -77,40 +77,23 @@ def env() -> dict[str, str]:
     return out
 
 
-def _start(env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
-    """Start a node process and wait for its ``ready`` line."""
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
-    assert proc.stdout.readline().strip() == "ready"
-    return proc
-
-
-def _stop(proc: subprocess.Popen[str]) -> None:
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
 @pytest.fixture(scope="module")
 def publishers(env: dict[str, str], tmp_path_factory: pytest.TempPathFactory
                ) -> Iterator[Callable[[str], subprocess.Popen[str]]]:
     """The helper node (chatter) runs; the fixture starts publishers of PUBLISHER by prefix."""
     script = tmp_path_factory.mktemp("pub") / "publisher.py"
     script.write_text(PUBLISHER)
-    procs = [_start(env, sys.executable, str(HELPER))]
+    procs = [start_ready(env, sys.executable, str(HELPER))]
 
     def start(prefix: str) -> subprocess.Popen[str]:
-        procs.append(_start(env, sys.executable, str(script), prefix))
+        procs.append(start_ready(env, sys.executable, str(script), prefix))
         return procs[-1]
 
     try:
         yield start
     finally:
         for proc in procs:
-            _stop(proc)
+            stop(proc)
 
 
 class Recorder:
@@ -142,13 +125,6 @@ class Recorder:
         self.proc.send_signal(sig)
         assert self.proc.wait(timeout=TIMEOUT) == 0, "".join(self.lines)
         self._reader.join(timeout=TIMEOUT)
-
-
-def ros2(env: dict[str, str], *args: str, cwd: Path | None = None
-         ) -> subprocess.CompletedProcess[str]:
-    """Run ``ros2 ARGS`` (this interpreter's ros2lite) and capture its output."""
-    return subprocess.run([sys.executable, "-m", "ros2lite", *args], env=env, cwd=cwd,
-                          capture_output=True, text=True, timeout=TIMEOUT, check=False)
 
 
 def metadata(bag: Path) -> dict:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import random
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -18,13 +17,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from ros2lite_procs import TIMEOUT, ros2, stop
 
 pytest.importorskip("rclpy")
 pytest.importorskip("fourpin_msgs", reason="fourpin_msgs not built: run `make setup; . ./env.sh`")
 
 ROOT = Path(__file__).resolve().parents[1]
 HELPER = Path(__file__).with_name("ros2lite_helper_node.py")
-TIMEOUT = 60  # s, bound on every command so that a broken graph fails instead of hanging
 
 
 @pytest.fixture(scope="module")
@@ -53,25 +52,6 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         p for p in (str(prefix), os.environ.get("AMENT_PREFIX_PATH", "")) if p
     )
     return out
-
-
-def ros2(env: dict[str, str], *args: str, timeout: float = TIMEOUT
-         ) -> subprocess.CompletedProcess[str]:
-    """Run ``ros2 ARGS`` (this interpreter's ros2lite) and capture its output."""
-    return subprocess.run(
-        [sys.executable, "-m", "ros2lite", *args],
-        env=env, capture_output=True, text=True, timeout=timeout, check=False,
-    )
-
-
-def stop(proc: subprocess.Popen[str]) -> None:
-    """Stop a started ``ros2`` process with SIGINT (killed if it does not end)."""
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 @pytest.fixture(scope="module")

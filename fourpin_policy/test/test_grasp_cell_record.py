@@ -1,5 +1,5 @@
 """
-``grasp_cell --record DIR``: the cell's topics in a rosbag2 MCAP bag, read back by rosbags.
+``grasp_cell --record DIR --sheet PNG``: the run's bag, read back by rosbags, and its sheet.
 
 The cell's nodes run as processes on a private ROS domain (``ROS_DOMAIN_ID`` + 9),
 discovery on loopback; the bag is decoded by rosbags (not the library that wrote it), the
@@ -13,11 +13,15 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import pytest
 import yaml
 from fourpin_ros.processes import executable
+from matplotlib import colors
+from matplotlib import image as mpimg
 
 from fourpin import config, kinematics
+from fourpin.evaluation import contact_sheet as cs
 
 rosbags = pytest.importorskip('rosbags')
 from rosbags.rosbag2 import Reader  # noqa: E402
@@ -51,28 +55,39 @@ def read_bag(bag):
     return meta, messages
 
 
-def test_grasp_cell_records_every_topic_of_the_run(tmp_path):
-    """Record a one-grasp run: joint states, camera images and the grasp result are in it."""
-    bag = tmp_path / 'bag'
-    out = subprocess.run([str(executable('fourpin_policy', 'grasp_cell')), *CELL, '--json',
-                          '--record', str(bag), '--log-dir', str(tmp_path / 'logs')],
+def test_grasp_cell_records_its_run_and_draws_its_contact_sheet(tmp_path):
+    """Two grasps: the bag holds the run's topics; the sheet a panel per grasp, its colour."""
+    bag, sheet = tmp_path / 'bag', tmp_path / 'demo' / 'contact_sheet.png'
+    out = subprocess.run([str(executable('fourpin_policy', 'grasp_cell')), '--objects',
+                          'cube,H', '--method', 'planner', '--json', '--record', str(bag),
+                          '--sheet', str(sheet), '--log-dir', str(tmp_path / 'logs')],
                          capture_output=True, text=True, timeout=600, env=cell_env())
     assert out.returncode == 0, out.stderr[-3000:]
-    (row,) = json.loads(out.stdout)['trials']
+    rows = json.loads(out.stdout)['trials']
     meta, messages = read_bag(bag)
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
     assert meta['relative_file_paths'] == ['bag_0.mcap']
     for topic in ('/joint_states', '/camera/image_raw', '/fourpin/grasp_result', '/clock',
-                  '/tf', '/tf_static', '/robot_description'):
+                  '/tf', '/tf_static', '/robot_description', '/fourpin/grasp_markers'):
         assert messages.get(topic), f'nothing on {topic}: {sorted(messages)}'
     assert set(kinematics.JOINT_NAMES) <= set(messages['/joint_states'][-1].name)
     image = messages['/camera/image_raw'][-1]
     camera = config.load('camera')
     assert (image.width, image.height) == (camera['width'], camera['height'])
     assert len(image.data) == image.step * image.height
-    result = messages['/fourpin/grasp_result'][-1]
-    assert (bool(result.held), bool(result.certified)) == (row['held'], row['certified'])
-    assert row['held'], row['message']
+    results = messages['/fourpin/grasp_result']
+    assert [(bool(r.held), bool(r.certified)) for r in results] == [
+        (row['held'], row['certified']) for row in rows]
+    assert all(row['held'] for row in rows), rows
+
+    assert f'contact sheet: {sheet}' in out.stderr.splitlines()[-1]
+    img = mpimg.imread(sheet)
+    layout = cs.SheetLayout(len(rows), len(rows))
+    assert (img.shape[1], img.shape[0]) == layout.size
+    for i, row in enumerate(rows):
+        frame = cs.CERTIFIED if row['certified'] else cs.FRICTION
+        col, r = layout.pixel(i, (-cs.HALF_SPAN, 0.0))
+        assert np.abs(img[int(r), int(col), :3] - colors.to_rgb(frame)).max() < 0.08, row
 
 
 def test_interrupted_grasp_cell_still_finishes_its_bag(tmp_path):
