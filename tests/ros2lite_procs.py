@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import signal
 import subprocess
 import sys
@@ -18,10 +19,14 @@ def ros2(env: dict[str, str], *args: str, cwd: Path | None = None,
 
 
 def start_ready(env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
-    """Start a node process and wait for its ``ready`` line."""
+    """Start a node process and wait (at most TIMEOUT s) for its ``ready`` line; a process
+    that does not say it is stopped."""
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
-    assert proc.stdout.readline().strip() == "ready"
+    said = select.select([proc.stdout], [], [], TIMEOUT)[0] and proc.stdout.readline().strip()
+    if said != "ready":
+        stop(proc)
+        raise AssertionError(f"{' '.join(cmd)} did not start (said {said!r})")
     return proc
 
 

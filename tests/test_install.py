@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import random
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -91,7 +90,6 @@ def test_a_plain_colcon_build_runs_from_another_directory(tmp_path):
         except subprocess.TimeoutExpired:
             node.kill()
             log, _ = node.communicate()
-        time.sleep(0.1)
     assert call.returncode == 0, out + "\n--- gqs_node:\n" + log
     assert str(install) in out.splitlines()[0]          # the installed copy ran
     assert "success=True" in out and "cache_size 7" in out, out

@@ -72,7 +72,7 @@ except Exception:
 def env() -> dict[str, str]:
     """Environment with a private domain id and loopback discovery."""
     out = dict(os.environ)
-    out["ROS_DOMAIN_ID"] = str((int(os.environ.get("ROS_DOMAIN_ID", "100")) + 7) % 232)
+    out["ROS_DOMAIN_ID"] = str((int(os.environ.get("ROS_DOMAIN_ID", "100")) + 11) % 232)
     out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return out
 
@@ -83,13 +83,14 @@ def publishers(env: dict[str, str], tmp_path_factory: pytest.TempPathFactory
     """The helper node (chatter) runs; the fixture starts publishers of PUBLISHER by prefix."""
     script = tmp_path_factory.mktemp("pub") / "publisher.py"
     script.write_text(PUBLISHER)
-    procs = [start_ready(env, sys.executable, str(HELPER))]
+    procs: list[subprocess.Popen[str]] = []
 
     def start(prefix: str) -> subprocess.Popen[str]:
         procs.append(start_ready(env, sys.executable, str(script), prefix))
         return procs[-1]
 
     try:
+        procs.append(start_ready(env, sys.executable, str(HELPER)))
         yield start
     finally:
         for proc in procs:

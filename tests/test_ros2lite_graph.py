@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from ros2lite_procs import TIMEOUT, ros2, stop
+from ros2lite_procs import TIMEOUT, ros2, start_ready, stop
 
 pytest.importorskip("rclpy")
 pytest.importorskip("fourpin_msgs", reason="fourpin_msgs not built: run `make setup; . ./env.sh`")
@@ -57,13 +57,9 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def helper(env: dict[str, str]) -> Iterator[subprocess.Popen[str]]:
     """The helper node, started by ``ros2 run ros2lite_test helper_node``."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ros2lite", "run", "ros2lite_test", "helper_node"],
-        env=env, stdout=subprocess.PIPE, text=True,
-    )
+    proc = start_ready(env, sys.executable, "-m", "ros2lite", "run", "ros2lite_test",
+                       "helper_node")
     try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "ready"
         yield proc
     finally:
         stop(proc)

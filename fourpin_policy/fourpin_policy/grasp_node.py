@@ -21,7 +21,8 @@ certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
   (``fourpin.methods.GraspMethod``).
 
 Each plan is shown on ``fourpin/grasp_markers`` (latched ``MarkerArray`` in {G}: the outline
-seen, the pins, the palms, the GQS; the outcome added when the trial ends).
+seen, the planned pins, the palms, the GQS; the outcome added when the trial ends; cleared
+when the next trial starts).
 
 A goal's ``seed``, ``object_index`` and ``trial`` give the trial the seeds of
 ``fourpin table2`` (its pushes and certification). The outcome is the result and is published
@@ -46,7 +47,7 @@ import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
 from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
-from fourpin_ros.markers import grasp_markers
+from fourpin_ros.markers import clear_markers, grasp_markers
 from fourpin_ros.node import declare_parameters, run_node
 from geometry_msgs.msg import Vector3
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -430,6 +431,7 @@ class GraspNode(Node):
             return planned
 
         self._markers = None
+        self._marker_pub.publish(clear_markers())       # the last trial's plan goes
         seq = GraspSequence(_GraphCell(self), plan, sim_config=self._sim_cfg)
         t = seq.trial(req.object_index, req.trial, req.seed,
                       req.disturbance_n if req.disturb else 0.0)
@@ -453,25 +455,25 @@ class GraspNode(Node):
 
     def _show_plan(self, rgb: np.ndarray, planned: Plan, depth: float) -> None:
         """
-        Publish the markers of a plan: the outline seen and the pins where Eq. 5 closes them.
+        Publish the markers of a plan: the outline seen, the planned pins, its GQS.
 
-        Outside the timed planning; an outline Eq. 5 cannot score keeps the commanded pins.
+        Outside the timed planning (Eq. 5 on the recovered outline: the score the plan is
+        judged by, ~25 ms); an outline that cannot be recovered or scored shows no outline.
         """
         params, pose, _dt, source, _depth = planned
         try:
-            outline = polygon_from_image(rgb, self._camera)      # in {V}
-            ev = GraspScorer(outline).evaluate(params, pose)
-            pins, text = ev.pins, (f'{source}: GQS {ev.gqs:.3f}, '
-                                   f"{'form closure' if ev.form_closure else 'no closure'}")
+            seen = polygon_from_image(rgb, self._camera)          # in the view frame {V}
+            ev = GraspScorer(seen).evaluate(params, pose)
+            outline = fp_polygon.transform(seen, *pose)
+            text = (f'{source}: GQS {ev.gqs:.3f}, '
+                    f"{'form closure' if ev.form_closure else 'no closure'}")
         except ValueError as e:
             self.get_logger().info(f'grasp markers without a GQS: {e}')
-            outline = np.zeros((1, 2))
-            pins = fp_polygon.transform(pins_from_params(params.as_array()), *inverse(pose))
-            text = f'{source}: no GQS ({e})'
+            outline, text = np.zeros((1, 2)), f'{source}: no GQS ({e})'
         self._markers = grasp_markers(
-            self._sim_cfg['frames']['gripper'], self.get_clock().now().to_msg(),
-            fp_polygon.transform(outline, *pose), depth, fp_polygon.transform(pins, *pose),
-            self._spec.pin_radius, self._spec.pin_length, text)
+            self._sim_cfg['frames']['gripper'], self.get_clock().now().to_msg(), outline,
+            depth, pins_from_params(params.as_array()), self._spec.pin_radius,
+            self._spec.pin_length, text)
         self._marker_pub.publish(self._markers)
 
     def _fill_grasp(self, msg: Grasp, params: GripperParams, pose: tuple) -> None:
@@ -552,7 +554,7 @@ class GraspNode(Node):
         self._result_pub.publish(result)
         if self._markers is not None:   # the plan's markers get the outcome
             label = self._markers.markers[-1]
-            label.text += (f"\nheld {'yes' if result.held_any else 'no'}, "
+            label.text += (f"\nheld {'yes' if result.held else 'no'}, "
                            f"certified {'yes' if result.certified else 'no'}")
             self._marker_pub.publish(self._markers)
         return ok, message, result

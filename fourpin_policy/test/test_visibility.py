@@ -5,7 +5,7 @@ sim_node, gqs_node and grasp_node run as processes; this test subscribes to
 /robot_description, /tf_static, /tf, the camera and the grasp's markers, runs one grasp and
 checks that the frames form one tree that agrees with the simulator, that every header names
 a frame of it, and that the parameters' defaults are those of the installed YAML files.
-Private ROS domain (``ROS_DOMAIN_ID`` + 7), discovery on loopback, bounded waits.
+Private ROS domain (``ROS_DOMAIN_ID`` + 10), discovery on loopback, bounded waits.
 """
 
 import json
@@ -35,7 +35,7 @@ from fourpin_msgs.srv import ExecuteGrasp, GraspState, SpawnObject
 from tf2_msgs.msg import TFMessage
 
 pytestmark = pytest.mark.slow   # real nodes, one grasp each
-DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 7) % 232
+DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 10) % 232
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 FRAMES = config.load('sim')['frames']
 
@@ -117,7 +117,10 @@ def test_frames_form_one_tree_rooted_at_world_with_every_link(graph):
 
 def test_tf_agrees_with_the_kinematics_and_the_simulator(graph):
     """The TF of gripper_frame is the forward kinematics; the object is where sim says."""
-    graph.spin_until(lambda: False, 1.0)     # a fresh /tf of the resting cell
+    def paired():   # a joint state and the /tf of the same sample
+        return graph.joints and graph.dynamic['shoulder_link'] \
+            .header.stamp == graph.joints[-1].header.stamp
+    assert graph.spin_until(paired, 10.0), 'no /tf stamped as the latest joint state'
     pos = dict(zip(graph.joints[-1].name, graph.joints[-1].position, strict=True))
     q = np.array([pos[n] for n in kinematics.JOINT_NAMES])
     t_wg = graph.pose(FRAMES['gripper'])
@@ -135,12 +138,15 @@ def test_a_grasp_is_shown_as_markers_with_its_outcome(graph):
     spawn = graph.call(SpawnObject, '/sim/spawn_object',
                        SpawnObject.Request(shape='cross', seed=3, random_pose=True))
     assert spawn.success, spawn.message
+    before = len(graph.markers)
     res = graph.call(ExecuteGrasp, '/fourpin/execute_grasp',
                      ExecuteGrasp.Request(method='planner', disturb=True, disturbance_n=5.0),
                      timeout=240.0)
     assert res.success, res.message
     assert graph.spin_until(lambda: graph.markers and 'certified' in
                             graph.markers[-1].markers[-1].text, 10.0)
+    # the trial first clears what the last one showed
+    assert [m.action for m in graph.markers[before].markers] == [Marker.DELETEALL]
     markers = graph.markers[-1].markers
     kinds = [m.type for m in markers]
     assert kinds == [Marker.LINE_STRIP] + [Marker.CYLINDER] * 4 + [Marker.CUBE] * 2 + [
@@ -158,7 +164,9 @@ def test_a_grasp_is_shown_as_markers_with_its_outcome(graph):
     assert 'GQS' in text and f'certified {certified}' in text
     result = graph.results[-1]
     assert result.header.frame_id == FRAMES['world']
-    assert result.object_in_gripper.x != 0.0 or result.object_in_gripper.y != 0.0
+    # the object sits between the palms, near where the plan put the view frame {V}
+    o, g = result.object_in_gripper, result.grasp
+    assert abs(o.y) < g.q / 2 and math.hypot(o.x - g.x, o.y - g.y) < 0.01, (o, g)
 
 
 @pytest.mark.parametrize('pkg, node', [('fourpin_sim', 'sim_node'),

@@ -5,6 +5,7 @@ All markers are in the gripper frame {G} (``frame_locked``: they ride with the g
 the grasp is planned): the object's outline as the camera saw it (a line strip on its top
 face), the four pins (cylinders of the pin radius and length), the two palms (boxes through
 their pin pairs) and a text with the GQS, the closure and the trial's outcome.
+:func:`clear_markers` removes them (RViz's DELETEALL of the namespace).
 """
 
 from __future__ import annotations
@@ -37,6 +38,11 @@ def _at(x: float, y: float, z: float) -> np.ndarray:
     t = np.eye(4)
     t[:3, 3] = (x, y, z)
     return t
+
+
+def clear_markers() -> MarkerArray:
+    """Build the MarkerArray that deletes every grasp marker shown."""
+    return MarkerArray(markers=[Marker(ns=NAMESPACE, action=Marker.DELETEALL)])
 
 
 def grasp_markers(frame: str, stamp: Time, outline: np.ndarray, depth: float,

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -133,8 +134,9 @@ class SimNode(Node):
         self.cell = GraspCell()
         self._frames = self.cell.cfg['frames']
         self._model = RobotModel.load()
-        self._joints: JointState | None = None
-        self._object_pose: np.ndarray | None = None   # T_WO sampled with the joints
+        # the latest physics sample: (joint state, T_WO of the object or None), one tuple
+        # so that the heartbeat thread reads a consistent pair
+        self._sample: tuple[JointState, np.ndarray | None] | None = None
         self._behind_warned = False
         self._frame: tuple[np.ndarray, Image] | None = None
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -254,23 +256,37 @@ class SimNode(Node):
                          velocity=js.velocities.tolist(), effort=js.efforts.tolist())
         msg.header.stamp = self._stamp()
         obj = self.cell.object
-        self._joints, self._object_pose = msg, (
-            None if obj is None else frame_pose(self.cell.world, obj))
+        self._sample = msg, None if obj is None else frame_pose(self.cell.world, obj)
 
     def _publish_joints(self, period: float) -> None:
-        """Publish the latest joint state and its /tf every ``period`` s (wall) until stopped."""
+        """
+        Publish the latest joint state every ``period`` s (wall) until stopped, and its /tf.
+
+        The joint states are the heartbeat (re-sent while a service runs the physics); /tf
+        goes out once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps).
+        """
+        sent = None
         while not self._stop.wait(period):
-            msg, t_wo = self._joints, self._object_pose
-            if msg is None:
+            sample = self._sample
+            if sample is None:
                 continue
-            self._joint_pub.publish(msg)
-            stamp = msg.header.stamp
-            moving = self._model.joint_transforms(dict(zip(msg.name, msg.position,
-                                                           strict=True)))
-            if t_wo is not None:
-                moving.append((self._frames['world'], self._frames['object'], t_wo))
-            self._tf_pub.publish(TFMessage(transforms=[
-                transform_to_msg(parent, child, t, stamp) for parent, child, t in moving]))
+            msg, t_wo = sample
+            try:
+                self._joint_pub.publish(msg)
+                stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+                if stamp != sent:
+                    self._tf_pub.publish(self._tf_of(msg, t_wo))
+                    sent = stamp
+            except Exception:  # noqa: BLE001 - the heartbeat must outlive a bad sample
+                self.get_logger().error(f'joint states / tf: {traceback.format_exc()}')
+
+    def _tf_of(self, msg: JointState, t_wo: np.ndarray | None) -> TFMessage:
+        """Build the /tf of a sample: the moving joints, and world -> object if there is one."""
+        moving = self._model.joint_transforms(dict(zip(msg.name, msg.position, strict=True)))
+        if t_wo is not None:
+            moving.append((self._frames['world'], self._frames['object'], t_wo))
+        return TFMessage(transforms=[transform_to_msg(parent, child, t, msg.header.stamp)
+                                     for parent, child, t in moving])
 
     def _scene(self) -> np.ndarray:
         """Return what the camera view depends on: the joint positions and the object pose."""

@@ -68,19 +68,24 @@ class RobotModel:
 
     @classmethod
     def from_urdf(cls, text: str) -> RobotModel:
-        """Parse URDF text; ValueError for a joint type this model cannot move."""
+        """Parse URDF text; ValueError for a joint type this model cannot move, a joint
+        without parent or child link, or a robot without joints."""
         root = ET.fromstring(text)
         joints = []
         for j in root.iter("joint"):
-            kind = j.get("type", "")
+            name, kind = j.get("name", ""), j.get("type", "")
             if kind not in ("revolute", "continuous", "prismatic", "fixed"):
-                raise ValueError(f"joint {j.get('name')!r}: unsupported type {kind!r}")
+                raise ValueError(f"joint {name!r}: unsupported type {kind!r}")
+            links = [j.find(tag) for tag in ("parent", "child")]
+            if any(e is None or not e.get("link") for e in links):
+                raise ValueError(f"joint {name!r}: needs a parent and a child link")
             axis = j.find("axis")
             a = np.array([float(v) for v in (axis.get("xyz") if axis is not None
                                              else "1 0 0").split()])
-            joints.append(Joint(j.get("name", ""), kind, j.find("parent").get("link"),
-                                j.find("child").get("link"), _origin(j.find("origin")),
-                                a / np.linalg.norm(a)))
+            joints.append(Joint(name, kind, links[0].get("link"), links[1].get("link"),
+                                _origin(j.find("origin")), a / np.linalg.norm(a)))
+        if not joints:
+            raise ValueError(f"robot {root.get('name')!r} has no joints")
         return cls(root.get("name", ""), tuple(joints), text)
 
     @classmethod
@@ -94,11 +99,6 @@ class RobotModel:
         children = {j.child for j in self.joints}
         return next(j.parent for j in self.joints if j.parent not in children)
 
-    @property
-    def moving(self) -> tuple[str, ...]:
-        """Names of the joints that move (all but the fixed ones), in file order."""
-        return tuple(j.name for j in self.joints if j.kind != "fixed")
-
     def fixed_transforms(self) -> list[tuple[str, str, np.ndarray]]:
         """(parent, child, 4x4) of every fixed joint."""
         return [(j.parent, j.child, j.origin) for j in self.joints if j.kind == "fixed"]
@@ -111,11 +111,12 @@ class RobotModel:
                 for j in self.joints if j.kind != "fixed"]
 
     def link_pose(self, link: str, positions: Mapping[str, float]) -> np.ndarray:
-        """Pose (4, 4) of ``link`` in the root link's frame at ``positions``."""
+        """Pose (4, 4) of ``link`` in the root link's frame at ``positions`` (the moving
+        joints on its chain; KeyError naming one that ``positions`` lacks)."""
         parent_of = {j.child: j for j in self.joints}
         t = np.eye(4)
         while link in parent_of:
             j = parent_of[link]
-            t = j.transform(float(positions.get(j.name, 0.0))) @ t
+            t = j.transform(0.0 if j.kind == "fixed" else float(positions[j.name])) @ t
             link = j.parent
         return t
