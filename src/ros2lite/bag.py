@@ -317,6 +317,11 @@ def record(args: argparse.Namespace) -> int:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C or SIGTERM: the normal end of a recording
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        # the signal shut the context down inside spin_once (rcl: "context is not valid"):
+        # the normal end too
     finally:
         if recorder is not None:
             recorder.close()

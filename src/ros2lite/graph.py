@@ -23,6 +23,9 @@ T = TypeVar("T")
 # s: without a daemon each command discovers the graph anew; on loopback Fast DDS took
 # 0.3 to 3 s to report a running node's endpoints to a fresh participant.
 DEFAULT_SPIN_TIME = 3.0
+# s, the wait for a named node or topic to appear (it ends as soon as it does): later than
+# DEFAULT_SPIN_TIME on a loaded machine (> 3 s seen while the test suite ran)
+FIND_TIMEOUT = 10.0
 
 
 @contextmanager

@@ -24,14 +24,10 @@ from rclpy.parameter import (
     parameter_value_to_python,
 )
 
-from ros2lite.graph import add_spin_time, cli_node, fail, node_names, poll
+from ros2lite.graph import FIND_TIMEOUT, add_spin_time, cli_node, fail, node_names, poll
 from ros2lite.node import split_node_name
 
 SERVICE_TIMEOUT = 5.0  # s, ros2param's wait for a parameter service
-# s, the default wait for the named node: without a daemon a fresh participant sees a
-# running node after 0.3-3 s on loopback, later on a loaded machine (> 3 s seen while the
-# test suite ran); the wait ends as soon as the node is seen
-NODE_TIMEOUT = 10.0
 
 _TYPE_NAMES = {
     ParameterType.PARAMETER_BOOL: "boolean",
@@ -117,7 +113,7 @@ def list_(args: argparse.Namespace) -> int:
     with cli_node() as node:
         if args.node_name:
             full_name = _find_node(node, args.node_name, args.include_hidden_nodes,
-                                   max(args.spin_time, NODE_TIMEOUT))
+                                   max(args.spin_time, FIND_TIMEOUT))
             if full_name is None:
                 return fail("Node not found")
             targets = [full_name]
@@ -249,9 +245,9 @@ def _node_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("node_name", help="Name of the ROS node")
     parser.add_argument("--include-hidden-nodes", action="store_true",
                         help="Consider hidden nodes as well")
-    parser.add_argument("--timeout", metavar="N", type=float, default=NODE_TIMEOUT,
+    parser.add_argument("--timeout", metavar="N", type=float, default=FIND_TIMEOUT,
                         help="Wait for N seconds until node becomes available "
-                             f"(default {NODE_TIMEOUT:g} sec)")
+                             f"(default {FIND_TIMEOUT:g} sec)")
 
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:

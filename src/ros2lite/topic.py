@@ -15,6 +15,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from ros2lite.convert import StampSetter, fields_of, parse_yaml, set_fields, to_yaml
 from ros2lite.graph import (
+    FIND_TIMEOUT,
     absolute,
     add_spin_time,
     add_use_sim_time,
@@ -46,9 +47,11 @@ def _message_class(node: Node, topic: str, spin_time: float, wait: bool) -> type
     """The message class of the type found on the graph for ``topic``, as ros2cli finds it.
 
     After ``spin_time`` s without it ros2cli warns; then ``wait`` (hz) waits on, else
-    (echo) a ValueError says the type could not be determined.
+    (echo) a ValueError says the type could not be determined (after ``FIND_TIMEOUT`` s
+    at least: without a daemon, discovery can take longer than ``spin_time``).
     """
-    types = poll(lambda: topic_types(node, topic), spin_time)
+    types = poll(lambda: topic_types(node, topic), spin_time if wait else
+                 max(spin_time, FIND_TIMEOUT))
     if not types:
         print(f"WARNING: topic [{topic}] does not appear to be published yet", flush=True)
         if not wait:
