@@ -107,8 +107,9 @@ def test_interrupted_grasp_cell_still_finishes_its_bag(tmp_path):
     reader.start()
     try:
         deadline = time.monotonic() + 300
-        # a feedback stage line: the grasp action is under way
-        while not any(line.startswith('[grasp_cell]   ') for line in lines):
+        # the close stage: the grasp is under way and the recorder, which may discover the
+        # cell's topics later than the cell's client does, has had seconds of them
+        while not any(line.startswith('[grasp_cell]   close') for line in lines):
             assert proc.poll() is None and time.monotonic() < deadline, ''.join(lines)
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)

@@ -114,8 +114,8 @@ def test_one_grasp_through_the_graph_holds(graph):
     assert r.certified, res.message            # the planner's grasp: form closure
     assert r.disturbance_n == pytest.approx(5.0)
     assert r.grasp.p1 > 0 and r.planning_time_s > 0
-    graph.executor.spin_once(timeout_sec=1.0)
-    assert any(m.held for m in graph.results)
+    # one spin_once may serve a joint state instead: spin until the result has come
+    assert graph.spin_until(lambda: any(m.held for m in graph.results), 10.0)
 
 
 @pytest.mark.parametrize('fields, reason', [
