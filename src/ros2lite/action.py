@@ -7,7 +7,6 @@ import argparse
 import time
 from typing import Any
 
-import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.action.graph import (
@@ -19,7 +18,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ros2lite.convert import parse_yaml, set_fields, to_yaml
-from ros2lite.graph import absolute, add_spin_time, cli_node, fail
+from ros2lite.graph import absolute, add_spin_time, cli_node, fail, spin_until_done
 from ros2lite.interfaces import get_type
 
 _STATUS = {
@@ -82,7 +81,7 @@ def _feedback(message: Any) -> None:
 
 def _spin(node: Node, future: Future, what: str) -> Any:
     """Spin until ``future`` is done; its result. RuntimeError naming ``what`` if it failed."""
-    rclpy.spin_until_future_complete(node, future)
+    spin_until_done(node, future)
     if future.result() is None:
         raise RuntimeError(f"Exception while {what}: {future.exception()!r}")
     return future.result()

@@ -15,6 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 
 from ros2lite.qos import adapt_to_publishers
 
@@ -76,6 +77,18 @@ def poll(query: Callable[[], T], timeout: float | None, period: float = 0.05) ->
         if result or (deadline is not None and time.monotonic() >= deadline):
             return result
         time.sleep(period)
+
+
+def spin_until_done(node: Node, future: Future) -> None:
+    """Spin ``node`` until ``future`` is done, one ``spin_once`` at a time (rclpy 7.1's
+    spin_until_future_complete slows down with every call made from one client).
+
+    Raises ExternalShutdownException when rclpy is shut down meanwhile (SIGINT/SIGTERM).
+    """
+    while not future.done():
+        if not rclpy.ok():
+            raise ExternalShutdownException()
+        rclpy.spin_once(node, timeout_sec=0.1)
 
 
 def topic_types(node: Node, topic: str) -> list[str]:

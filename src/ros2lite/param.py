@@ -13,7 +13,6 @@ import sys
 import time
 from typing import Any
 
-import rclpy
 import yaml
 from rcl_interfaces.msg import Parameter, ParameterDescriptor, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
@@ -24,7 +23,15 @@ from rclpy.parameter import (
     parameter_value_to_python,
 )
 
-from ros2lite.graph import FIND_TIMEOUT, add_spin_time, cli_node, fail, node_names, poll
+from ros2lite.graph import (
+    FIND_TIMEOUT,
+    add_spin_time,
+    cli_node,
+    fail,
+    node_names,
+    poll,
+    spin_until_done,
+)
 from ros2lite.node import split_node_name
 
 SERVICE_TIMEOUT = 5.0  # s, ros2param's wait for a parameter service
@@ -66,7 +73,7 @@ def call(node: Node, srv: type, node_name: str, service: str, request: Any) -> A
     if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
         raise RuntimeError("Wait for service timed out")
     future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future)
+    spin_until_done(node, future)
     if future.result() is None:
         raise RuntimeError(
             f"Exception while calling service of node '{node_name}': {future.exception()}")
