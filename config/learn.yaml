@@ -115,3 +115,7 @@ aim:
   du: 0.0005                        # the planner's 1 deg x 0.25 mm: the search is local)
   # where no proposal has a valley at all, the synthetic planner searches the seen contour
   planner_fallback: true
+  # m: it also searches where the best aimed valley is shallower than this, and the
+  # deeper of the two is taken (0: only where there is none). Chosen on the validation
+  # families (docs/learning.md, "Robust valleys"): 45/50 certified against 41/50 with 0.
+  planner_below: 0.001

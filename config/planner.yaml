@@ -25,3 +25,7 @@ planner:
   min_depth: 0.0002       # m, a planned grasp's valley must be at least this deep
   aim_candidates: 4       # planner.aim: coarse candidates refined per given setting
   exact_tol: 1.0e-6       # m, a planned grasp's pins touch to within this
+  # m: a valley must survive pins this much thinner (the physics' contacts and the
+  # camera's contour are not exact to a tenth of a millimetre); 0 skips the test
+  robust_margin: 0.0002
+  robust_shift: [0.001, 2.0]   # m, deg: how far the thin pins' valley may lie from it

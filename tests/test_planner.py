@@ -129,3 +129,44 @@ def test_aim_finds_nothing_where_the_settings_have_no_closure():
     assert aim(0.03 * np.c_[np.cos(th), np.sin(th)], np.array([[0.03, 0.03, 0.0]])) is None
     # two pins per palm wider than the square: the palms close on its edges only
     assert aim(shapes.get("cube"), np.array([[0.08, 0.08, 0.0]])) is None
+
+
+def _wedged_bar() -> tuple[np.ndarray, np.ndarray]:
+    """A 45 mm bar 11.06 mm wide, and a setting whose pin pairs leave an 11.0 mm gap: each
+    end rests on the two pins of a palm by 0.03 mm a side, an analytic valley 2.3 mm deep."""
+    w, length = 0.01106, 0.045
+    bar = np.array([[-length / 2, -w / 2], [length / 2, -w / 2], [length / 2, w / 2],
+                    [-length / 2, w / 2]])
+    return bar, np.array([[0.011 + 2 * RHO, 0.011 + 2 * RHO, 0.0]])
+
+
+def test_aim_rejects_a_valley_that_thinner_pins_slip_through(monkeypatch):
+    """The robustness test: a valley must survive pins robust_margin thinner."""
+    from fourpin import config
+    from fourpin.planner import aim
+
+    bar, wedge = _wedged_bar()
+    cfg = config.load("planner")["planner"]
+    assert cfg["robust_margin"] >= 0.0001
+    assert aim(bar, wedge) is None
+    monkeypatch.setitem(cfg, "robust_margin", 0.0)        # the test off: the wedge is found
+    g = aim(bar, wedge)
+    assert g is not None and g.depth > 0.002 and g.pose[2] == pytest.approx(np.pi / 2)
+    # the planner's own grasp of the bar survives the test (it is the one it returns)
+    monkeypatch.setitem(cfg, "robust_margin", 0.0002)
+    ok, why = independent_check(bar, plan(bar))
+    assert ok, why
+
+
+def test_thinned_scorer_keeps_the_polygon_and_thins_the_pins():
+    poly = shapes.get("H")
+    sc = GraspScorer(poly)
+    thin = sc.thinned(0.0002)
+    assert thin is sc.thinned(0.0002)                     # built once
+    assert thin.spec.pin_radius == pytest.approx(RHO - 0.0002) and sc.spec.pin_radius == RHO
+    np.testing.assert_array_equal(thin.polygon, sc.polygon)
+    g = plan(poly)
+    q_fat = sc.close(g.params.p1, g.params.p2, g.params.r, g.pose[0], g.pose[2])[0]
+    q_thin = thin.close(g.params.p1, g.params.p2, g.params.r, g.pose[0], g.pose[2])[0]
+    # each palm closes 0.2 mm / cos(the contact normal's angle to y) further
+    assert 0.0004 - 1e-9 <= q_fat - q_thin < 0.002

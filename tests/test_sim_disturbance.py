@@ -120,3 +120,32 @@ def test_certification_needs_a_frictionless_rig(rig, cube_plan):
     with pytest.raises(ValueError, match="near_zero"):
         DisturbanceRig().certify(shapes.get("cube"), cube_plan.params, cube_plan.pose,
                                  np.random.default_rng(0))
+
+
+def test_a_valley_that_needs_a_finer_fit_than_the_physics_is_no_grasp(monkeypatch):
+    """Why the planner tests its valleys with thinner pins (planner.robust_margin): a bar
+    end resting on two pins by 0.03 mm a side is an analytic valley 2.3 mm deep, but the
+    frictionless squeeze pushes the bar through the gap; the planner's robust grasp of the
+    same bar, closed the same way, stays where it was planned."""
+    from fourpin import config
+    from fourpin.planner import aim
+    from fourpin.planar import deviation
+
+    w, length, rho = 0.01106, 0.045, 0.003
+    bar = np.array([[-length / 2, -w / 2], [length / 2, -w / 2], [length / 2, w / 2],
+                    [-length / 2, w / 2]])
+    monkeypatch.setitem(config.load("planner")["planner"], "robust_margin", 0.0)
+    wedge = aim(bar, np.array([[0.011 + 2 * rho, 0.011 + 2 * rho, 0.0]]))
+    monkeypatch.undo()
+    robust = plan(bar)
+    frictionless = DisturbanceRig("near_zero")
+    try:
+        moved = []
+        for g in (wedge, robust):
+            obj = frictionless.place(bar, g.params, g.pose, q_open=g.params.q + 0.0005,
+                                     duration=1.0)
+            moved.append(deviation(frictionless.relative_pose(obj), np.array(g.pose)))
+        assert moved[0][0] > 0.005 or moved[0][1] > 0.1          # through the gap
+        assert moved[1][0] < 0.001 and moved[1][1] < np.radians(1.0)
+    finally:
+        frictionless.close()

@@ -28,8 +28,9 @@ then look-ups plus a few exact envelope evaluations. Lengths in metres, angles i
 
 from __future__ import annotations
 
+import copy
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -93,6 +94,24 @@ class GraspScorer:
         self._size = int(cfg["gqs_cache_size"])
         self._q_star_tries = int(cfg["q_star_tries"])
         self._cache: OrderedDict[tuple[int, int, int], _Entry] = OrderedDict()
+        self._thinned: dict[float, GraspScorer] = {}
+
+    def thinned(self, margin: float) -> GraspScorer:
+        """A scorer of the same (validated) cross-section whose pins are ``margin`` m
+        thinner, for the valleys' robustness test of :mod:`fourpin.planner`: it answers
+        the exact queries only (:meth:`close`, :meth:`snap`, :meth:`refine` with explicit
+        steps, :meth:`contacts`), as its silhouette has no tables."""
+        key = float(margin)
+        if key not in self._thinned:           # kept: the tables cost a silhouette
+            out = copy.copy(self)
+            out.spec = replace(self.spec, pin_radius=self.spec.pin_radius - key)
+            sil = self.silhouette
+            out.silhouette = Silhouette(self.polygon, out.spec,
+                                        float(sil.gammas[1] - sil.gammas[0]), sil.du,
+                                        tables=False)
+            out._cache, out._thinned = OrderedDict(), {}
+            self._thinned[key] = out
+        return self._thinned[key]
 
     # -- caches -----------------------------------------------------------------------
     def clear_cache(self) -> None:

@@ -73,10 +73,12 @@ class _Candidate:
 class _Search:
     """One object's planning state: the scorer and the coarse-grid settings."""
 
-    def __init__(self, scorer: GraspScorer, fine: bool = False) -> None:
+    def __init__(self, scorer: GraspScorer, fine: bool = False,
+                 robust: GraspScorer | None = None) -> None:
         full = config.load("planner")
         cfg = full["planner"]
-        self.scorer = scorer
+        self.scorer, self.robust = scorer, robust
+        self.robust_shift = np.array(cfg["robust_shift"], dtype=float)
         self.sil = scorer.silhouette
         # the coarse grid in rad and m (strides of the default tables), on these tables
         tab = full["silhouette"]
@@ -152,7 +154,31 @@ class _Search:
         gap = np.abs(signed_distance(sc.polygon, pins) - sc.spec.pin_radius)
         if gap.max() > self.exact_tol:
             return None
+        if self.robust is not None and not self._robust(c, x, g):
+            return None
         return _Candidate(c.depth, c.p1, c.p2, c.r, x, g)
+
+    def _robust(self, c: _Candidate, x: float, g: float) -> bool:
+        """Whether the valley at (x, g) survives thinner pins (``self.robust``): from there
+        the thin pins' squeeze must end in a form closure within ``robust_shift``. A valley
+        that needs a fit finer than the physics and the camera hold (an end of a bar wedged
+        between two pins by 0.06 mm, measured) vanishes: the object slips through."""
+        rs = self.robust
+        snapped = rs.snap(c.p1, c.p2, c.r, x, g)     # the thin pins' corner, else a search
+        xr, gr = snapped if snapped is not None else rs.refine(
+            c.p1, c.p2, c.r, x, g, hx=self.robust_shift[0] / 4,
+            hg=np.deg2rad(self.robust_shift[1]) / 4, precision=2e-6)
+        dg = abs(float(np.mod(gr - g + np.pi, 2 * np.pi) - np.pi))
+        if abs(xr - x) > self.robust_shift[0] or dg > np.deg2rad(self.robust_shift[1]):
+            return False
+        if snapped is not None:     # a four-contact corner at a local minimum of q
+            q = rs.close(c.p1, c.p2, c.r, xr, gr)[0]
+            return bool(np.isfinite(q) and self.q_lo <= q <= self.q_hi)
+        q, y = rs.close(c.p1, c.p2, c.r, xr, gr)
+        if not np.isfinite(q) or not self.q_lo <= q <= self.q_hi:
+            return False
+        on, _, _, fc = rs.contacts(np.array([c.p1, c.p2, q, c.r]), (xr, y, gr))
+        return bool(on.all() and fc)
 
     def coarse(self) -> list[_Candidate]:
         """All coarse candidates over the (p1, p2, r) grid, deepest first."""
@@ -210,9 +236,10 @@ def plan(polygon: np.ndarray, scorer: GraspScorer | None = None) -> PlannedGrasp
     """
     t0 = time.perf_counter()
     scorer = scorer or GraspScorer(polygon)
+    robust = robust_scorer(scorer)
     best = None
     for fine in (False, True):                 # a finer (p1, p2, r) grid if nothing found
-        search = _Search(scorer, fine)
+        search = _Search(scorer, fine, robust)
         best = next((v for v in map(search.verify, search.coarse()[:search.n_cand])
                      if v is not None and v.depth >= search.min_depth), None)
         if best is not None:
@@ -235,7 +262,7 @@ def aim(polygon: np.ndarray, settings: np.ndarray,
     """
     t0 = time.perf_counter()
     scorer = scorer or GraspScorer(polygon)
-    search = _Search(scorer)
+    search = _Search(scorer, robust=robust_scorer(scorer))
     tries = int(config.load("planner")["planner"]["aim_candidates"])
     best = None
     for p1, p2, r in np.asarray(settings, dtype=float).reshape(-1, 3):
@@ -249,6 +276,13 @@ def aim(polygon: np.ndarray, settings: np.ndarray,
                     best = c
                 break
     return None if best is None else _planned(scorer, best, t0, score=False)
+
+
+def robust_scorer(scorer: GraspScorer) -> GraspScorer | None:
+    """The scorer of the valleys' robustness test: ``scorer`` with pins thinner by
+    ``planner.robust_margin`` (m); None when that is 0."""
+    margin = float(config.load("planner")["planner"]["robust_margin"])
+    return scorer.thinned(margin) if margin > 0 else None
 
 
 def _planned(scorer: GraspScorer, best: _Candidate, t0: float,

@@ -32,10 +32,12 @@ Every draw is scaled so its largest extent lies in ``random.size`` of
 
 Object sets (:func:`object_set`, names in :data:`SET_NAMES`), each from its own seed
 range in ``random:`` of ``config/objects.yaml``: ``training`` (mixed, for learning),
-``validation`` (mixed, for choosing methods and settings), ``test`` and ``test2`` (mixed,
-held out), ``family:<name>`` (one held-out family, never used in training) and
-``families`` (all held-out families, taken in turn: object i is of family
-``HELD_OUT_FAMILIES[i % 5]``, :func:`family_of`).
+``validation`` (mixed, for choosing methods and settings), ``test``, ``test2`` and
+``test3`` (mixed, held out), ``family:<name>`` (one held-out family, never used in
+training) and ``families`` (all held-out families, taken in turn: object i is of family
+``HELD_OUT_FAMILIES[i % 5]``, :func:`family_of`); ``families_validation`` (for choosing
+settings) and ``families2`` (a second family test set) are drawn the same way from other
+seeds of each family's block.
 """
 
 from __future__ import annotations
@@ -59,8 +61,11 @@ ALL_FAMILIES: tuple[str, ...] = FAMILIES + HELD_OUT_FAMILIES
 # Mixed sets by name -> their seed-start key in random: of config/objects.yaml.
 _MIXED_SETS: dict[str, str] = {"test": "test_seed_start", "test2": "test2_seed_start",
                                "validation": "validation_seed_start",
-                               "training": "training_seed_start"}
-SET_NAMES: tuple[str, ...] = (*_MIXED_SETS, "families",
+                               "training": "training_seed_start", "test3": "test3_seed_start"}
+# Sets of all held-out families in turn -> their first seed within each family's block.
+_FAMILY_SPLITS: dict[str, int] = {"families": 0, "families_validation": 50_000,
+                                  "families2": 80_000}
+SET_NAMES: tuple[str, ...] = (*_MIXED_SETS, *_FAMILY_SPLITS,
                               *(f"family:{f}" for f in HELD_OUT_FAMILIES))
 _FAMILY_SEED_STRIDE = 100_000   # family k of HELD_OUT_FAMILIES: family_seed_start + k * this
 _MAX_ATTEMPTS = 50
@@ -135,21 +140,27 @@ def family_set(family: str, n: int = 20) -> list[np.ndarray]:
 
     Raises ValueError for a family that is not held out (the mixed ones have their sets).
     """
+    return _family_split(family, n, "families")
+
+
+def _family_split(family: str, n: int, split: str) -> list[np.ndarray]:
+    """The first ``n`` objects of ``family`` in the seed split ``split`` of its block."""
     if family not in HELD_OUT_FAMILIES:
         raise ValueError(f"no family set for {family!r}; expected one of "
                          f"{', '.join(HELD_OUT_FAMILIES)}")
-    return [p.copy() for p in _set(_starts()[f"family:{family}"], n, 0, family)]
+    key = f"family:{family}" if split == "families" else f"{split}:{family}"
+    return [p.copy() for p in _set(_starts()[key], n, 0, family)]
 
 
 def object_set(name: str, n: int) -> list[np.ndarray]:
     """The first ``n`` objects of the set ``name``, one of :data:`SET_NAMES`: "test",
-    "test2", "validation", "training", "families" or "family:<held-out family>". Raises
-    ValueError for any other name."""
+    "test2", "test3", "validation", "training", "families", "families_validation",
+    "families2" or "family:<held-out family>". Raises ValueError for any other name."""
     if name == "training":
         return training_set(n)
-    if name == "families":
+    if name in _FAMILY_SPLITS:
         k = len(HELD_OUT_FAMILIES)
-        sets = [family_set(f, -(-n // k)) for f in HELD_OUT_FAMILIES]
+        sets = [_family_split(f, -(-n // k), name) for f in HELD_OUT_FAMILIES]
         return [sets[i % k][i // k] for i in range(n)]
     if name in _MIXED_SETS:
         return [p.copy() for p in _set(_starts()[name], n, 0)]
@@ -160,7 +171,7 @@ def object_set(name: str, n: int) -> list[np.ndarray]:
 
 def family_of(name: str, index: int) -> str | None:
     """The held-out family of object ``index`` of the set ``name``, or None for a mixed set."""
-    if name == "families":
+    if name in _FAMILY_SPLITS:
         return HELD_OUT_FAMILIES[index % len(HELD_OUT_FAMILIES)]
     if name.startswith("family:"):
         return name[len("family:"):]
@@ -172,8 +183,11 @@ def _starts() -> dict[str, int]:
     cfg = _cfg()
     starts = {name: int(cfg[key]) for name, key in _MIXED_SETS.items()}
     base = int(cfg["family_seed_start"])
-    starts.update({f"family:{f}": base + _FAMILY_SEED_STRIDE * k
-                   for k, f in enumerate(HELD_OUT_FAMILIES)})
+    for split, offset in _FAMILY_SPLITS.items():
+        starts.update({f"{split}:{f}": base + _FAMILY_SEED_STRIDE * k + offset
+                       for k, f in enumerate(HELD_OUT_FAMILIES)})
+    # the first split is the sets' public name family:<f>
+    starts.update({f"family:{f}": starts.pop(f"families:{f}") for f in HELD_OUT_FAMILIES})
     return starts
 
 

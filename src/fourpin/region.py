@@ -94,11 +94,13 @@ class Silhouette:
     """
 
     def __init__(self, polygon: np.ndarray, spec: GripperSpec | None = None,
-                 gamma_step: float | None = None, du: float | None = None) -> None:
+                 gamma_step: float | None = None, du: float | None = None,
+                 tables: bool = True) -> None:
         """Tabulate the envelopes of ``polygon`` ((N, 2) CCW, m; see ``polygon.as_polygon``).
 
         ``gamma_step`` (rad) and ``du`` (m) default to ``config/planner.yaml``; 2 pi /
-        gamma_step must round to an even number of steps.
+        gamma_step must round to an even number of steps. ``tables`` False skips the
+        tables: only the exact envelopes (:meth:`upper_exact`, :meth:`close`) then work.
         """
         cfg = config.load("planner")["silhouette"]
         self.spec = spec or default_spec()
@@ -116,6 +118,8 @@ class Silhouette:
         self.n_half = int(np.ceil((np.linalg.norm(v, axis=1).max() + self.rho) / self.du)) + 1
         self.width = self.n_half * self.du              # tables cover u in [-width, width]
         self._prepare_pieces()
+        if not tables:
+            return
         self.upper = self._tabulate()                   # (G, 2 n_half + 1)
         # L_gamma(u) = -U_{gamma + pi}(-u): the lower envelope for free.
         self.lower = -np.roll(self.upper, -n_g // 2, axis=0)[:, ::-1]

@@ -158,14 +158,15 @@ def _trial_from_json(d: dict[str, Any]) -> Trial:
 
 
 def fingerprint(method: str, policy_path: str | None = None) -> str:
-    """Short SHA-256 of what the trials' outcomes depend on besides the arguments: the sim
-    and gripper configs, the trial record's fields and, for the policy, its weights, so a
+    """Short SHA-256 of what the trials' outcomes depend on besides the arguments: the sim,
+    gripper and planner configs, the trial record's fields and, for the policy, its weights, so a
     journal never mixes trials of a retrained policy, of other physics or of another
     record layout."""
     from fourpin import config
 
     h = hashlib.sha256(json.dumps([config.load("sim"), config.load("gripper"),
-                                   [f.name for f in fields(Trial)]], sort_keys=True).encode())
+                                   config.load("planner"), [f.name for f in fields(Trial)]],
+                                  sort_keys=True).encode())
     if method in POLICY_METHODS:
         h.update(json.dumps(config.load("learn").get("aim"), sort_keys=True).encode())
         digest = policy_sha256(policy_path)

@@ -168,8 +168,12 @@ class GraspPolicy:
             if best is not None and best.depth >= float(self.aim["good_depth"]):
                 break
         source = "aimed"
-        if best is None and seen is not None and self.aim.get("planner_fallback"):
-            best, source = plan(seen[0], scorer=seen[1]), "planner"
+        below = float(self.aim.get("planner_below", 0.0))
+        if (seen is not None and self.aim.get("planner_fallback")
+                and (best is None or best.depth < below)):
+            searched = plan(seen[0], scorer=seen[1])
+            if searched is not None and (best is None or searched.depth > best.depth):
+                best, source = searched, "planner"
         if best is not None:
             return PolicyGrasp(GripperParams(best.params.p1, best.params.p2, q_open,
                                              best.params.r),
