@@ -335,3 +335,23 @@ def test_qos_overrides_file_sets_the_policies(tmp_path):
     assert qos["/camera"].deadline.nanoseconds == 1_000_000_500
     assert qos["/tf_static"].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos["/tf_static"].reliability == ReliabilityPolicy.RELIABLE
+
+
+def test_recording_reports_a_recorder_that_stopped_early(env, tmp_path):
+    """An error in the recorder's thread (here a callback of its node) fails the block."""
+    import rclpy
+
+    from ros2lite.bag import recording
+
+    rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        with pytest.raises(RuntimeError, match="stopped early .*disk full"):
+            with recording(tmp_path / "bag") as rec:
+                def boom() -> None:
+                    raise OSError("disk full")
+
+                rec.node.create_timer(0.01, boom)
+                time.sleep(1.0)
+        assert (tmp_path / "bag" / "metadata.yaml").is_file()     # finished all the same
+    finally:
+        rclpy.shutdown()

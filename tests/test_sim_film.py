@@ -21,6 +21,13 @@ def test_frames_come_every_period_at_the_size_asked() -> None:
         cell.command_gripper(GripperParams(0.02, 0.02, 0.05, 0.0))
         cell.wait(0.5)                                 # the palms move: the picture changes
         assert not np.array_equal(cell.frames[-1], cell.frames[10])
+        kept = len(cell.frames)
+        cell.reset()                                   # no object: filming stops
+        cell.wait(0.5)
+        assert len(cell.frames) == kept
+        cell.spawn_object("cube", rng=np.random.default_rng(1))
+        cell.wait(0.2)
+        assert len(cell.frames) == 3                   # a new film from the new spawn
     finally:
         cell.close()
 

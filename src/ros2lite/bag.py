@@ -168,6 +168,11 @@ class BagRecorder:
     def _warn(self, text: str) -> None:
         self._node.get_logger().warning(text)
 
+    @property
+    def node(self) -> Node:
+        """The node that records (its subscriptions, and its executor's other work)."""
+        return self._node
+
     def close(self) -> None:
         """Stop recording and write the bag's ``metadata.yaml``; later calls do nothing.
 
@@ -194,12 +199,15 @@ def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
     """Record all (or ``options``-selected) topics on a node spun in a thread of its own.
 
     For a process whose own loops cannot spin for the recorder: rclpy must be initialized;
-    the bag is finished on exit, also when rclpy was shut down meanwhile (Ctrl-C).
+    the bag is finished on exit, also when rclpy was shut down meanwhile (Ctrl-C). Raises
+    RuntimeError on exit when the recording thread stopped on an error (the bag is then
+    cut short at that moment, though finished and readable).
     """
     node = rclpy.create_node(node_name, start_parameter_services=False, enable_rosout=False)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     stop = threading.Event()
+    failed: list[Exception] = []
 
     def spin() -> None:
         try:
@@ -207,6 +215,8 @@ def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
                 executor.spin_once(timeout_sec=0.1)
         except ExternalShutdownException:
             pass  # Ctrl-C or SIGTERM: the caller finishes the bag
+        except Exception as exc:  # noqa: BLE001 - reported to the caller on exit
+            failed.append(exc)
 
     thread = threading.Thread(target=spin, name="bag_recorder", daemon=True)
     recorder: BagRecorder | None = None
@@ -223,6 +233,9 @@ def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
             recorder.close()
         executor.shutdown(timeout_sec=0)
         node.destroy_node()
+    if failed:
+        raise RuntimeError(f"the bag recorder stopped early ({failed[0]!r}): {out_dir} ends "
+                           "there") from failed[0]
 
 
 # --- ros2 bag record ----------------------------------------------------------------------

@@ -96,14 +96,16 @@ def topic_types(node: Node, topic: str) -> list[str]:
     return dict(node.get_topic_names_and_types()).get(topic, [])
 
 
+def qualified_node_names(node: Node, include_hidden: bool) -> list[str]:
+    """Fully qualified names of the nodes on the graph, one per node (a name twice when
+    two nodes share it)."""
+    return [f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()
+            if include_hidden or not name.startswith("_")]
+
+
 def node_names(node: Node, include_hidden: bool) -> list[str]:
     """Sorted fully qualified names of the nodes on the graph."""
-    names = {
-        f"{ns.rstrip('/')}/{name}"
-        for name, ns in node.get_node_names_and_namespaces()
-        if include_hidden or not name.startswith("_")
-    }
-    return sorted(names)
+    return sorted(set(qualified_node_names(node, include_hidden)))
 
 
 def subscription_qos(node: Node, topic: str, depth: int, reliability: str | None,

@@ -13,7 +13,14 @@ from rclpy.action.graph import (
 )
 from rclpy.node import Node
 
-from ros2lite.graph import add_spin_time, cli_node, fail, is_hidden, node_names
+from ros2lite.graph import (
+    add_spin_time,
+    cli_node,
+    fail,
+    is_hidden,
+    node_names,
+    qualified_node_names,
+)
 
 NamesAndTypes = list[tuple[str, list[str]]]
 
@@ -51,9 +58,7 @@ def info(args: argparse.Namespace) -> int:
     full_name = f"/{args.node_name.lstrip('/')}"
     with cli_node() as node:
         time.sleep(args.spin_time)
-        count = sum(f"{ns.rstrip('/')}/{name}" == full_name
-                    for name, ns in node.get_node_names_and_namespaces()
-                    if args.include_hidden or not name.startswith("_"))
+        count = qualified_node_names(node, args.include_hidden).count(full_name)
         if not count:
             return fail(f"Unable to find node '{args.node_name}'")
         if count > 1:

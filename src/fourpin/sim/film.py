@@ -38,13 +38,13 @@ class FilmedCell(GraspCell):
         ``on_stage(name)`` hears the grasp sequence's stages (e.g. a progress bar)."""
         if not np.isfinite(fps) or fps <= 0:
             raise ValueError(f"fps must be a positive number, got {fps}")
+        self._camera: ThirdPersonCamera | None = None   # before the cell's first reset()
+        self._column: int | None = None
         super().__init__(sim_config)
         self.period = 1.0 / float(fps)
         self.size = (int(size[0]), int(size[1]))
         self.on_stage = on_stage
         self.frames: list[np.ndarray] = []
-        self._camera: ThirdPersonCamera | None = None
-        self._column: int | None = None
         self._next = 0.0
 
     def spawn_object(self, polygon: np.ndarray | str,
@@ -69,6 +69,14 @@ class FilmedCell(GraspCell):
         self.world.on_step = self._film
         self._film(self.world)
         return obj
+
+    def reset(self) -> None:
+        """Reset as :meth:`GraspCell.reset` and stop filming (the frames so far stay)."""
+        super().reset()
+        self._camera = None
+        if self._column is not None:
+            pb.removeBody(self._column, physicsClientId=self.world.client)
+            self._column = None
 
     def _film(self, world: World) -> None:
         """Keep a frame when the next one is due (half a step early counts as on time)."""
