@@ -228,7 +228,8 @@ def test_object_set_names():
     for x, y in zip(R.object_set("family:bar", 2), R.family_set("bar", 2), strict=True):
         np.testing.assert_array_equal(x, y)
     for bad in ("tests", "family:blob", "family:", "bar"):
-        with pytest.raises(ValueError, match="validation, training, test3, families, families_validation, families2, family:"):
+        with pytest.raises(ValueError, match="training, test3, families, families_validation, "
+                                             "families2, family:"):
             R.object_set(bad, 1)
     with pytest.raises(ValueError, match="few_vertex, bar, bracket, key, star_polygon"):
         R.family_set("blob")

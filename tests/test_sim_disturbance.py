@@ -128,8 +128,8 @@ def test_a_valley_that_needs_a_finer_fit_than_the_physics_is_no_grasp(monkeypatc
     frictionless squeeze pushes the bar through the gap; the planner's robust grasp of the
     same bar, closed the same way, stays where it was planned."""
     from fourpin import config
-    from fourpin.planner import aim
     from fourpin.planar import deviation
+    from fourpin.planner import aim
 
     w, length, rho = 0.01106, 0.045, 0.003
     bar = np.array([[-length / 2, -w / 2], [length / 2, -w / 2], [length / 2, w / 2],
