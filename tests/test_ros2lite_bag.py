@@ -29,8 +29,8 @@ import yaml  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from ros2lite_procs import TIMEOUT, ros2, start_ready, stop  # noqa: E402
-from rosbags.rosbag2 import Reader  # noqa: E402
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+from ros2lite.testing import bag_metadata, read_bag  # noqa: E402
 
 HELPER = Path(__file__).with_name("ros2lite_helper_node.py")
 CHATTER = "/ros2lite_test/chatter"
@@ -128,28 +128,6 @@ class Recorder:
         self._reader.join(timeout=TIMEOUT)
 
 
-def metadata(bag: Path) -> dict:
-    """The bag's ``rosbag2_bagfile_information``."""
-    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-
-
-def read_bag(bag: Path) -> dict[str, list[tuple[int, object]]]:
-    """Every message of the bag by topic as (log time, message), read and decoded by rosbags.
-
-    Types the typestore lacks are registered from the bag's own schema text.
-    """
-    store = get_typestore(Stores.ROS2_JAZZY)
-    out: dict[str, list[tuple[int, object]]] = {}
-    with Reader(bag) as reader:
-        for conn in reader.connections:
-            if conn.msgtype not in store.fielddefs:
-                store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
-            out[conn.topic] = []
-        for conn, stamp, raw in reader.messages():
-            out[conn.topic].append((stamp, store.deserialize_cdr(raw, conn.msgtype)))
-    return out
-
-
 def test_record_topics_reads_back_with_rosbags_and_mcap(env, publishers, tmp_path):
     """Record three topics; rosbags and mcap_ros2 decode what metadata.yaml counts."""
     publishers("/ros2lite_bag_test")
@@ -159,7 +137,7 @@ def test_record_topics_reads_back_with_rosbags_and_mcap(env, publishers, tmp_pat
     time.sleep(3.0)
     rec.stop(signal.SIGINT)
     bag = tmp_path / "bag"
-    meta = metadata(bag)
+    meta = bag_metadata(bag)
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     assert meta["relative_file_paths"] == ["bag_0.mcap"] and meta["ros_distro"]
     assert meta["compression_format"] == "" and meta["compression_mode"] == ""
@@ -247,7 +225,7 @@ def test_record_all_finds_later_topics_and_splits(env, publishers, tmp_path):
     time.sleep(3.5)
     rec.stop(signal.SIGTERM)
     bag = tmp_path / "split"
-    meta = metadata(bag)
+    meta = bag_metadata(bag)
     names = {t["topic_metadata"]["name"] for t in meta["topics_with_message_count"]}
     assert {"/ros2lite_bag_later/image", "/ros2lite_bag_later/latched"} <= names
     assert CHATTER not in names and not any("/_" in n for n in names), names
@@ -274,8 +252,8 @@ def test_record_names_the_bag_by_time_by_default(env, publishers, tmp_path):
     (bag,) = tmp_path.iterdir()
     assert re.fullmatch(r"rosbag2_\d{4}_\d\d_\d\d-\d\d_\d\d_\d\d", bag.name)
     assert (bag / f"{bag.name}_0.mcap").is_file()
-    assert len(read_bag(bag)[CHATTER]) == metadata(bag)["message_count"] > 0
-    assert metadata(bag)["custom_data"] == {"a": "3", "b": "two words"}
+    assert len(read_bag(bag)[CHATTER]) == bag_metadata(bag)["message_count"] > 0
+    assert bag_metadata(bag)["custom_data"] == {"a": "3", "b": "two words"}
 
 
 @pytest.mark.parametrize("args, message", [

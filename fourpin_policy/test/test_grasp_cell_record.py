@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 from fourpin_ros.processes import executable
 from matplotlib import colors
 from matplotlib import image as mpimg
@@ -24,8 +23,8 @@ from fourpin import config, kinematics
 from fourpin.evaluation import contact_sheet as cs
 
 rosbags = pytest.importorskip('rosbags')
-from rosbags.rosbag2 import Reader  # noqa: E402
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+from ros2lite.testing import bag_metadata  # noqa: E402
+from ros2lite.testing import read_bag as read_messages  # noqa: E402
 
 pytestmark = pytest.mark.slow   # real nodes, one grasp each
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 9) % 232
@@ -39,16 +38,8 @@ def cell_env():
 
 def read_bag(bag):
     """Return the bag's metadata and its messages by topic, decoded by rosbags."""
-    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    store = get_typestore(Stores.ROS2_JAZZY)
-    messages = {}
-    with Reader(bag) as reader:
-        for conn in reader.connections:
-            if conn.msgtype not in store.fielddefs:
-                store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
-            messages[conn.topic] = []
-        for conn, _, raw in reader.messages():
-            messages[conn.topic].append(store.deserialize_cdr(raw, conn.msgtype))
+    meta = bag_metadata(bag)
+    messages = {topic: [m for _, m in ms] for topic, ms in read_messages(bag).items()}
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in meta['topics_with_message_count']}
     assert {topic: len(m) for topic, m in messages.items()} == counts

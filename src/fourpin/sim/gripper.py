@@ -48,8 +48,9 @@ class FourPinGripper:
         links = [pb.getJointInfo(body, i, physicsClientId=c)[12].decode() for i in range(n)]
         self.joints = [names.index(nm) for nm in JOINT_NAMES]
         self.pins = [links.index(nm) for nm in PIN_LINKS]
-        self.frame_link = links.index("gripper_frame")
-        self.camera_link = links.index("camera_link")
+        frames = world.cfg["frames"]          # the URDF link names, config/sim.yaml
+        self.frame_link = links.index(frames["gripper"])
+        self.camera_link = links.index(frames["camera_mount"])
         g = world.cfg["gripper"]
         self.stiff_force = float(g["spread_max_force"])
         self.stiff_speed = float(g["spread_speed"])
