@@ -12,7 +12,9 @@ Search of the gripper space (p1, p2, r) and of each setting's constraint-region 
    minimum (any escape from a window minimum crosses that ring).
 2. **Verification** of the best candidates: exact refinement of the contact
    (:meth:`GraspScorer.refine`), all four pins touching to ``exact_tol`` (1 um),
-   closed-form form closure.
+   closed-form form closure, and robustness: with pins ``robust_margin`` thinner the
+   valley must still end in a closure within ``robust_shift`` (a fit finer than the
+   physics' contacts and the camera is no grasp).
 3. **Refinement** of the best verified grasp by a coordinate search in (p1, p2, r) with a
    halving step, following its valley, kept only when verified and deeper.
 
@@ -171,12 +173,11 @@ class _Search:
         dg = abs(float(np.mod(gr - g + np.pi, 2 * np.pi) - np.pi))
         if abs(xr - x) > self.robust_shift[0] or dg > np.deg2rad(self.robust_shift[1]):
             return False
-        if snapped is not None:     # a four-contact corner at a local minimum of q
-            q = rs.close(c.p1, c.p2, c.r, xr, gr)[0]
-            return bool(np.isfinite(q) and self.q_lo <= q <= self.q_hi)
         q, y = rs.close(c.p1, c.p2, c.r, xr, gr)
         if not np.isfinite(q) or not self.q_lo <= q <= self.q_hi:
             return False
+        if snapped is not None:     # a four-contact corner at a local minimum of q
+            return True
         on, _, _, fc = rs.contacts(np.array([c.p1, c.p2, q, c.r]), (xr, y, gr))
         return bool(on.all() and fc)
 
