@@ -12,10 +12,6 @@ certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
   ``joint_states`` (simulated time);
 - the gripper is commanded on ``fourpin_gripper/command``; the images come from
   ``camera/image_raw``;
-- every wait counts from when its command took effect in the cell, not from when it was
-  sent (under load, delivery eats into the settle and close times otherwise): trajectories
-  are stamped with their start (the latest joint state), the gripper's waits count from
-  sim_node's acknowledgement on ``fourpin_gripper/applied`` (when it publishes one);
 - what a simulated cell tells about the grasp comes from the simulator's services:
   ``sim/grasp_state`` (pins touching, the object in {G}), ``sim/disturb`` (exact pushes
   drawn by the sequence from the trial's seeds, and the certification);
@@ -49,7 +45,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Duration
 from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
 from fourpin_ros.markers import clear_markers, grasp_markers
 from fourpin_ros.node import declare_parameters, run_node
@@ -62,7 +58,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
@@ -82,15 +78,9 @@ from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
 from fourpin_msgs.srv import Disturb, ExecuteGrasp, GraspState, PlanGrasp
 
 JOINTS, CAMERA = 'joint_states', 'camera/image_raw'   # the inputs, relative names
-APPLIED = 'fourpin_gripper/applied'   # sim_node: when a gripper command took effect
 EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
 CLOCK_MISMATCH = 600.0  # s: stamps this far from the node's clock mean another time base
 STARTUP_GRACE = 5.0  # x input_timeout: the wait for an input's first message (discovery)
-
-
-def _seconds(stamp: Time) -> float:
-    """Return a ``builtin_interfaces/Time`` in s."""
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 class Canceled(Exception):
@@ -103,7 +93,6 @@ class _GraphCell:
     def __init__(self, node: GraspNode) -> None:
         self.node = node
         self._commanded: GripperParams | None = None
-        self._sent: float | None = None   # cell time of a gripper command not waited on yet
 
     def camera_model(self) -> CameraModel:
         return self.node._camera
@@ -125,8 +114,6 @@ class _GraphCell:
             msg.points.append(JointTrajectoryPoint(positions=q.tolist(), time_from_start=Duration(
                 sec=int(t), nanosec=int((t % 1.0) * 1e9))))
         t0 = self._time()
-        # starts at t0 whenever it arrives (sim_node, the UR driver): the wait below is exact
-        msg.header.stamp = Time(sec=int(t0), nanosec=int(round((t0 % 1.0) * 1e9)) % 10**9)
         self.node._publish(self.node._arm_pub, msg)
         self._until('the arm to reach its target', t0 + trajectory.duration + settle)
 
@@ -137,9 +124,6 @@ class _GraphCell:
         return self.node._arm.gripper_pose(self.arm_joints())
 
     def command_gripper(self, params: GripperParams, max_effort: float | None = None) -> None:
-        self._sent = self._time()
-        with self.node._lock:    # an earlier one (or a restarted sim_node's) is not ours
-            self.node._applied = None
         self.node._publish(self.node._gripper_pub, GripperCommand(
             p1=params.p1, p2=params.p2, q=params.q, r=params.r,
             max_effort=0.0 if max_effort is None else float(max_effort)))
@@ -151,13 +135,7 @@ class _GraphCell:
         return self._commanded
 
     def wait(self, seconds: float) -> None:
-        # in the sequence a wait follows a gripper command (the close): from when it took
-        # effect, as in-process; counted from its sending, delivery would shorten the close
-        start = self.node._applied_since(self._sent) if self._sent is not None else None
-        self._sent = None
-        if start is None:
-            start = self._time()
-        self._until(f'{seconds:.2f} s of simulated time', start + seconds)
+        self._until(f'{seconds:.2f} s of simulated time', self._time() + seconds)
 
     def camera_image(self) -> np.ndarray:
         return self.node._fresh_image()
@@ -222,7 +200,6 @@ class GraspNode(Node):
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._image: Image | None = None
-        self._applied: Header | None = None   # sim_node's latest gripper acknowledgement
         # wall time of the last message on each input (None: none yet)
         self._heard: dict[str, float | None] = {JOINTS: None, CAMERA: None}
         self._object_name = ''
@@ -235,7 +212,6 @@ class GraspNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, 'sim/object', self._on_object, latched,
                                  callback_group=io)
-        self.create_subscription(Header, APPLIED, self._on_applied, latched, callback_group=io)
         self._arm_pub = self.create_publisher(
             JointTrajectory, 'scaled_joint_trajectory_controller/joint_trajectory', 10)
         self._gripper_pub = self.create_publisher(GripperCommand, 'fourpin_gripper/command', 10)
@@ -277,25 +253,6 @@ class GraspNode(Node):
 
     def _on_object(self, msg: String) -> None:
         self._object_name = msg.data
-
-    def _on_applied(self, msg: Header) -> None:
-        with self._lock:
-            self._applied = msg
-            self._lock.notify_all()
-
-    def _applied_since(self, sent: float) -> float | None:
-        """
-        Wait for the cell time at which a gripper command sent at ``sent`` s took effect.
-
-        None when nothing acknowledges gripper commands (another simulator, a real cell).
-        """
-        if not self.count_publishers(self.resolve_topic_name(APPLIED)):
-            return None
-        # the command is taken at or after the cell time of the joint state it was sent at
-        msg = self._wait_for(f'{self.resolve_topic_name(APPLIED)} (the gripper command taken)',
-                             lambda: self._applied is not None
-                             and _seconds(self._applied.stamp) >= sent and self._applied)
-        return _seconds(msg.stamp)
 
     def _on_image(self, msg: Image) -> None:
         with self._lock:
