@@ -216,7 +216,8 @@ def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
         except ExternalShutdownException:
             pass  # Ctrl-C or SIGTERM: the caller finishes the bag
         except Exception as exc:  # noqa: BLE001 - reported to the caller on exit
-            failed.append(exc)
+            if rclpy.ok(context=node.context):   # else a signal shut rcl down in spin_once
+                failed.append(exc)
 
     thread = threading.Thread(target=spin, name="bag_recorder", daemon=True)
     recorder: BagRecorder | None = None
