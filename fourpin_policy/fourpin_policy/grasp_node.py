@@ -12,6 +12,12 @@ certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
   ``joint_states`` (simulated time);
 - the gripper is commanded on ``fourpin_gripper/command``; the images come from
   ``camera/image_raw``;
+- every wait counts from when its command took effect in the cell, not from when it was
+  sent (under load, delivery eats into the settle and close times otherwise): trajectories
+  are stamped with their start (the latest joint state) and the settle counts from their
+  end, or from when the arm got within ``GOAL_TOLERANCE`` if it came later; the gripper's
+  waits count from sim_node's acknowledgement on ``fourpin_gripper/applied`` (when it
+  publishes one);
 - what a simulated cell tells about the grasp comes from the simulator's services:
   ``sim/grasp_state`` (pins touching, the object in {G}), ``sim/disturb`` (exact pushes
   drawn by the sequence from the trial's seeds, and the certification);
@@ -45,8 +51,14 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration
-from fourpin_ros.conversions import msg_to_image, points_to_msgs, polygon_to_msg
+from fourpin_ros.conversions import (
+    msg_to_image,
+    points_to_msgs,
+    polygon_to_msg,
+    seconds,
+    to_duration,
+    to_time,
+)
 from fourpin_ros.markers import clear_markers, grasp_markers
 from fourpin_ros.node import declare_parameters, run_node
 from geometry_msgs.msg import Vector3
@@ -58,7 +70,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
@@ -78,9 +90,12 @@ from fourpin_msgs.msg import Grasp, GraspResult, GripperCommand
 from fourpin_msgs.srv import Disturb, ExecuteGrasp, GraspState, PlanGrasp
 
 JOINTS, CAMERA = 'joint_states', 'camera/image_raw'   # the inputs, relative names
+APPLIED = 'fourpin_gripper/applied'   # sim_node: when a gripper command took effect
 EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
 CLOCK_MISMATCH = 600.0  # s: stamps this far from the node's clock mean another time base
 STARTUP_GRACE = 5.0  # x input_timeout: the wait for an input's first message (discovery)
+# rad: the arm is at a trajectory's end (its tracking lag there is < 8e-3 rad, measured)
+GOAL_TOLERANCE = 0.01
 
 
 class Canceled(Exception):
@@ -93,6 +108,7 @@ class _GraphCell:
     def __init__(self, node: GraspNode) -> None:
         self.node = node
         self._commanded: GripperParams | None = None
+        self._sent: float | None = None   # cell time of a gripper command not waited on yet
 
     def camera_model(self) -> CameraModel:
         return self.node._camera
@@ -111,11 +127,25 @@ class _GraphCell:
         for t, q in zip(trajectory.times, trajectory.positions, strict=True):
             if t <= 0:     # the start: the arm starts where it is, as with the UR driver
                 continue
-            msg.points.append(JointTrajectoryPoint(positions=q.tolist(), time_from_start=Duration(
-                sec=int(t), nanosec=int((t % 1.0) * 1e9))))
+            msg.points.append(JointTrajectoryPoint(positions=q.tolist(),
+                                                   time_from_start=to_duration(t)))
         t0 = self._time()
+        # played from t0 whenever it arrives (sim_node, the UR driver's controller)
+        msg.header.stamp = to_time(t0)
         self.node._publish(self.node._arm_pub, msg)
-        self._until('the arm to reach its target', t0 + trajectory.duration + settle)
+        goal, end, first = trajectory.positions[-1], t0 + trajectory.duration, []
+
+        def arrived() -> float | None:
+            """Return when the settle starts: the end, or when a late arm got there."""
+            t = self.node._stamp(self.node._joints)
+            if t < end:
+                return None
+            there = np.abs(self.node._state_nowait()[0] - goal).max() < GOAL_TOLERANCE
+            first.append(there)
+            return (end if first[0] else t) if there else None
+
+        reached = self.node._wait_for('the arm to reach its target', arrived)
+        self._until('the arm to settle', reached + settle)
 
     def arm_joints(self) -> np.ndarray:
         return self.node._state()[0]
@@ -124,6 +154,9 @@ class _GraphCell:
         return self.node._arm.gripper_pose(self.arm_joints())
 
     def command_gripper(self, params: GripperParams, max_effort: float | None = None) -> None:
+        self._sent = self._time()
+        with self.node._lock:    # an earlier one (or a restarted sim_node's) is not ours
+            self.node._applied = None
         self.node._publish(self.node._gripper_pub, GripperCommand(
             p1=params.p1, p2=params.p2, q=params.q, r=params.r,
             max_effort=0.0 if max_effort is None else float(max_effort)))
@@ -135,7 +168,13 @@ class _GraphCell:
         return self._commanded
 
     def wait(self, seconds: float) -> None:
-        self._until(f'{seconds:.2f} s of simulated time', self._time() + seconds)
+        # in the sequence a wait follows a gripper command (the close): from when it took
+        # effect, as in-process; counted from its sending, delivery would shorten the close
+        start = self.node._applied_since(self._sent) if self._sent is not None else None
+        self._sent = None
+        if start is None:
+            start = self._time()
+        self._until(f'{seconds:.2f} s of simulated time', start + seconds)
 
     def camera_image(self) -> np.ndarray:
         return self.node._fresh_image()
@@ -200,6 +239,7 @@ class GraspNode(Node):
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._image: Image | None = None
+        self._applied: Header | None = None   # sim_node's latest gripper acknowledgement
         # wall time of the last message on each input (None: none yet)
         self._heard: dict[str, float | None] = {JOINTS: None, CAMERA: None}
         self._object_name = ''
@@ -212,6 +252,7 @@ class GraspNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, 'sim/object', self._on_object, latched,
                                  callback_group=io)
+        self.create_subscription(Header, APPLIED, self._on_applied, latched, callback_group=io)
         self._arm_pub = self.create_publisher(
             JointTrajectory, 'scaled_joint_trajectory_controller/joint_trajectory', 10)
         self._gripper_pub = self.create_publisher(GripperCommand, 'fourpin_gripper/command', 10)
@@ -253,6 +294,25 @@ class GraspNode(Node):
 
     def _on_object(self, msg: String) -> None:
         self._object_name = msg.data
+
+    def _on_applied(self, msg: Header) -> None:
+        with self._lock:
+            self._applied = msg
+            self._lock.notify_all()
+
+    def _applied_since(self, sent: float) -> float | None:
+        """
+        Wait for the cell time at which a gripper command sent at ``sent`` s took effect.
+
+        None when nothing acknowledges gripper commands (another simulator, a real cell).
+        """
+        if not self.count_publishers(self.resolve_topic_name(APPLIED)):
+            return None
+        # the command is taken at or after the cell time of the joint state it was sent at
+        msg = self._wait_for(f'{self.resolve_topic_name(APPLIED)} (the gripper command taken)',
+                             lambda: self._applied is not None
+                             and seconds(self._applied.stamp) >= sent and self._applied)
+        return seconds(msg.stamp)
 
     def _on_image(self, msg: Image) -> None:
         with self._lock:
@@ -300,7 +360,7 @@ class GraspNode(Node):
 
     @staticmethod
     def _stamp(msg: Any) -> float:
-        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        return seconds(msg.header.stamp)
 
     def _state(self) -> tuple[np.ndarray, np.ndarray]:
         """(arm joints (6,) rad, gripper joints (6,) m) of the latest joint state."""
@@ -571,7 +631,7 @@ class GraspNode(Node):
             q, grip = self._state_nowait()
             hold = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
             hold.points.append(JointTrajectoryPoint(positions=q.tolist(),
-                                                    time_from_start=Duration(nanosec=1)))
+                                                    time_from_start=to_duration(1e-9)))
             self._arm_pub.publish(hold)
             p = params_from_joints(grip)
             rg = self._spec.ranges

@@ -5,7 +5,8 @@ Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays, one memcpy 
 message and none out of one (no per-element Python loop); polygons:
 ``geometry_msgs/Polygon`` <-> ``(N, 2)`` float64 arrays in metres; grasps:
 ``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``; poses (4, 4) ->
-``geometry_msgs/TransformStamped`` (/tf) and ``Pose``.
+``geometry_msgs/TransformStamped`` (/tf) and ``Pose``; times: seconds <->
+``builtin_interfaces/Time`` and ``Duration``.
 Used by all the fourpin nodes, so it lives in one place (this package).
 """
 
@@ -16,7 +17,7 @@ import hashlib
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Point32, Polygon, Pose, Quaternion, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -26,6 +27,26 @@ from fourpin.planner import PlannedGrasp
 from fourpin_msgs.msg import Grasp
 
 RGB8 = 'rgb8'
+NS = 1_000_000_000
+
+
+def to_time(seconds: float) -> Time:
+    """Return ``seconds`` (s, >= 0) as a ``builtin_interfaces/Time``, to the nearest ns."""
+    # whole nanoseconds first: a time a hair below a whole second (2 ms steps add up to
+    # 0.99999999999 s) must round up to it, not give the second before (a stamp 1 s early)
+    sec, nanosec = divmod(int(round(seconds * 1e9)), NS)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def to_duration(seconds: float) -> Duration:
+    """Return ``seconds`` (s, >= 0) as a ``builtin_interfaces/Duration``, to the nearest ns."""
+    sec, nanosec = divmod(int(round(seconds * 1e9)), NS)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def seconds(t: Time | Duration) -> float:
+    """Return a ``builtin_interfaces/Time`` or ``Duration`` in s."""
+    return t.sec + 1e-9 * t.nanosec
 
 
 def image_to_msg(rgb: np.ndarray, stamp: Time | None = None, frame_id: str = '') -> Image:

@@ -10,6 +10,9 @@ from fourpin_ros.conversions import (
     msg_to_image,
     msg_to_polygon,
     polygon_to_msg,
+    seconds,
+    to_duration,
+    to_time,
     transform_to_msg,
 )
 from rclpy.serialization import deserialize_message, serialize_message
@@ -101,3 +104,16 @@ def test_transform_message_carries_the_pose():
     x = np.array([0.3, -0.2, 0.5])      # x' = x + 2w (v x x) + 2 v x (v x x)
     rotated = x + 2 * w * np.cross(v, x) + 2 * np.cross(v, np.cross(v, x))
     assert rotated == pytest.approx(t[:3, :3] @ x)
+
+
+def test_times_round_to_the_nearest_nanosecond_across_whole_seconds():
+    """Simulated time a hair below a whole second (2 ms steps) is that second, not 1 s early."""
+    t = 0.0
+    for _ in range(250):
+        t += 10 * 0.002     # sim_node's chunks of 10 steps: 4.999999999999981 s
+    assert t < 5.0
+    stamp = to_time(t)
+    assert (stamp.sec, stamp.nanosec) == (5, 0)
+    assert seconds(to_time(12.3456789)) == pytest.approx(12.3456789, abs=1e-9)
+    d = to_duration(1.5)
+    assert (d.sec, d.nanosec) == (1, 500_000_000) and seconds(d) == 1.5

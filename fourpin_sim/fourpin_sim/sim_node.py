@@ -18,6 +18,12 @@ driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object``, ``/sim/d
 ``GraspCell.certify``) and ``/sim/grasp_state`` (which pins touch, the object in {G}):
 what grasp_node's grasp sequence needs of a simulated cell. The current object's name is
 latched on ``/sim/object``. Names are relative (shown here in the root namespace).
+
+A trajectory starts at its ``header.stamp`` (zero: when it arrives), as with the UR
+driver's joint_trajectory_controller: one that arrives late is played from where it should
+be by then, so it ends at the stamp + its last point's time whatever the delivery took.
+Each gripper command taken is acknowledged on ``/fourpin_gripper/applied`` (latched
+``std_msgs/Header``, stamped when it took effect): a client times its waits from there.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ from fourpin_ros.conversions import (
     msg_to_polygon,
     polygon_key,
     polygon_to_msg,
+    seconds,
+    to_time,
     transform_to_msg,
 )
 from fourpin_ros.node import declare_parameters, run_node, serve
@@ -46,7 +54,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from trajectory_msgs.msg import JointTrajectory
 
 from fourpin import kinematics, random_objects, shapes
@@ -62,6 +70,7 @@ from tf2_msgs.msg import TFMessage
 
 SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
+CLOCK_MISMATCH = 600.0  # s: a trajectory stamped this far from now is on another time base
 
 
 def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:
@@ -69,20 +78,17 @@ def _range(lo: float, hi: float, text: str, read_only: bool = False) -> Paramete
         FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
 
 
-def sim_stamp(seconds: float) -> Time:
-    """Convert simulated time (s) to a ROS ``builtin_interfaces/Time``."""
-    sec = int(seconds)
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
-
-
-def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray
+def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray, late: float = 0.0
                         ) -> tuple[np.ndarray, np.ndarray]:
     """
     Convert a JointTrajectory (any joint order, positions only) to UR5e-ordered arrays.
 
     Returns (times (K,) s from now, positions (K, 6) rad in ``kinematics.JOINT_NAMES`` order).
     The arm's ``current`` positions become the point at t = 0 when the first point lies
-    later (the UR driver starts from where the arm is). Raises ValueError for missing
+    later (the UR driver starts from where the arm is). ``late`` s: how long ago the
+    trajectory should have started (its header stamp; < 0: it starts later); the points
+    keep their times from that start (those already past are dropped), the first one left
+    no sooner than the UR speed limit lets the arm get there. Raises ValueError for missing
     joints, no points or a point with the wrong number of positions.
     """
     names = list(msg.joint_names)
@@ -98,8 +104,15 @@ def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray
             raise ValueError(f'point {k} has {len(p.positions)} positions for '
                              f'{len(names)} joints')
         pos.append(np.asarray(p.positions, dtype=float)[order])
-        times.append(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec)
+        times.append(seconds(p.time_from_start))
     times_a, pos_a = np.array(times), np.array(pos)
+    if late:
+        keep = times_a > late
+        keep[-1] = True             # past its end: straight to the last point
+        times_a, pos_a = times_a[keep] - late, pos_a[keep]
+        # no faster than the driver allows: the first point waits for the arm
+        reach = np.abs(pos_a[0] - current).max() / kinematics.MAX_VELOCITY
+        times_a = times_a + max(0.0, reach - times_a[0])
     if times_a[0] > 0:
         times_a, pos_a = np.r_[0.0, times_a], np.vstack([current, pos_a])
     return times_a, pos_a
@@ -147,6 +160,7 @@ class SimNode(Node):
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', 10)  # relative: one per cell
         self._object_pub = self.create_publisher(String, 'sim/object', obj_qos)
+        self._applied_pub = self.create_publisher(Header, 'fourpin_gripper/applied', obj_qos)
         # as robot_state_publisher and tf2_ros's broadcasters: latched description and
         # static frames (one message holds them all), /tf reliable with depth 100
         self._description_pub = self.create_publisher(String, 'robot_description', obj_qos)
@@ -204,7 +218,7 @@ class SimNode(Node):
             end = time.monotonic() + 0.8 * period
             while time.monotonic() < end:
                 self.cell.step(chunk)
-            self._clock_pub.publish(ClockMsg(clock=sim_stamp(self.cell.time)))
+            self._clock_pub.publish(ClockMsg(clock=to_time(self.cell.time)))
             self._sample_joints()
             self._resync()
             return
@@ -220,7 +234,7 @@ class SimNode(Node):
             n = cap
         if n > 0:
             self.cell.step(n)
-            self._clock_pub.publish(ClockMsg(clock=sim_stamp(self.cell.time)))
+            self._clock_pub.publish(ClockMsg(clock=to_time(self.cell.time)))
         self._sample_joints()
 
     def _resync(self) -> None:
@@ -236,8 +250,14 @@ class SimNode(Node):
         the wall clock.
         """
         if self.get_parameter('use_sim_time').value:
-            return sim_stamp(self.cell.time)
+            return to_time(self.cell.time)
         return self.get_clock().now().to_msg()
+
+    def _late(self, stamp: Time) -> float:
+        """Return how long ago (s, node clock) ``stamp`` was; 0 for a zero stamp (now)."""
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            return 0.0
+        return seconds(self._stamp()) - seconds(stamp)
 
     def _publish_model(self) -> None:
         """Publish ``robot_description`` and the static frames (both latched)."""
@@ -311,7 +331,15 @@ class SimNode(Node):
     # --- commands -------------------------------------------------------------------
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:
-            times, pos = trajectory_from_msg(msg, self.cell.arm.joint_positions())
+            # from its stamp: the client times its wait from there, not from the delivery
+            late = self._late(msg.header.stamp)
+            if abs(late) > CLOCK_MISMATCH:
+                raise ValueError(f'stamped {-late:.0f} s from this node\'s clock: run every '
+                                 'node with the same use_sim_time')
+            if late > 0.1:
+                self.get_logger().info(f'joint trajectory arrived {late:.2f} s after its '
+                                       'stamp: played from the stamp')
+            times, pos = trajectory_from_msg(msg, self.cell.arm.joint_positions(), late)
             self.cell.follow_trajectory(kinematics.JOINT_NAMES, times, pos)
         except ValueError as e:
             self.get_logger().warn(f'rejected joint trajectory: {e}')
@@ -323,6 +351,8 @@ class SimNode(Node):
             if not math.isfinite(msg.max_effort):
                 raise ValueError(f'max_effort is not finite: {msg.max_effort}')
             self.cell.command_gripper(params, msg.max_effort if msg.max_effort > 0 else None)
+            self._applied_pub.publish(Header(stamp=self._stamp(),
+                                             frame_id=self._frames['gripper']))
         except ValueError as e:
             self.get_logger().warn(f'rejected gripper command: {e}')
 

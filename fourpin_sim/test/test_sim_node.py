@@ -211,3 +211,23 @@ def test_bad_exact_pushes_are_refused(graph, request_fields, reason):
     res = graph.call(Disturb, '/sim/disturb',
                      Disturb.Request(exact=True, duration=1.0, **request_fields))
     assert not res.success and reason in res.message
+
+
+def test_a_late_trajectory_keeps_the_end_time_of_its_stamp():
+    """Played from its stamp: the points already past go, the last one keeps its time."""
+    from fourpin_sim.sim_node import trajectory_from_msg
+
+    msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
+    for t, q in ((1, 0.5), (2, 1.0)):
+        msg.points.append(JointTrajectoryPoint(positions=[q] * 6))
+        msg.points[-1].time_from_start.sec = t
+    now = np.zeros(6)
+    times, pos = trajectory_from_msg(msg, now, 0.3)       # 0.3 s late: ends 1.7 s from now
+    np.testing.assert_allclose(times, [0.0, 0.7, 1.7])
+    np.testing.assert_allclose(pos[:, 0], [0.0, 0.5, 1.0])
+    times, pos = trajectory_from_msg(msg, now, 1.5)       # past the first point: it goes
+    np.testing.assert_allclose(times, [0.0, 0.5])
+    times, _ = trajectory_from_msg(msg, now, 5.0)         # past its end: the driver's speed
+    assert times[-1] == pytest.approx(1.0 / kinematics.MAX_VELOCITY)
+    times, _ = trajectory_from_msg(msg, now, -0.5)        # stamped later: it waits
+    np.testing.assert_allclose(times, [0.0, 1.5, 2.5])
