@@ -170,3 +170,6 @@ def test_thinned_scorer_keeps_the_polygon_and_thins_the_pins():
     q_thin = thin.close(g.params.p1, g.params.p2, g.params.r, g.pose[0], g.pose[2])[0]
     # each palm closes 0.2 mm / cos(the contact normal's angle to y) further
     assert 0.0004 - 1e-9 <= q_fat - q_thin < 0.002
+    # exact envelopes only: a region of it is a clear error, not a missing attribute
+    with pytest.raises(ValueError, match="no tables"):
+        thin.region(g.params.p1, g.params.p2, g.params.r)

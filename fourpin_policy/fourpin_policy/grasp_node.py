@@ -308,10 +308,13 @@ class GraspNode(Node):
         """
         if not self.count_publishers(self.resolve_topic_name(APPLIED)):
             return None
-        # the command is taken at or after the cell time of the joint state it was sent at
-        msg = self._wait_for(f'{self.resolve_topic_name(APPLIED)} (the gripper command taken)',
+        # the command is taken at or after the cell time of the joint state it was sent at;
+        # none within an input's first-message grace: sim_node refused it (it logs why)
+        msg = self._wait_for(f'{self.resolve_topic_name(APPLIED)} (the gripper command taken; '
+                             'sim_node logs a refused one)',
                              lambda: self._applied is not None
-                             and seconds(self._applied.stamp) >= sent and self._applied)
+                             and seconds(self._applied.stamp) >= sent and self._applied,
+                             timeout=STARTUP_GRACE * self.get_parameter('input_timeout').value)
         return seconds(msg.stamp)
 
     def _on_image(self, msg: Image) -> None:
@@ -321,14 +324,16 @@ class GraspNode(Node):
             self._lock.notify_all()
 
     def _wait_for(self, what: str, ready: Callable[[], Any],
-                  inputs: tuple[str, ...] = (JOINTS,)) -> Any:
+                  inputs: tuple[str, ...] = (JOINTS,), timeout: float | None = None) -> Any:
         """
         Block until ``ready()`` returns a truthy value (checked every message and 0.1 s).
 
         TimeoutError when one of ``inputs`` (topic names) is silent for ``input_timeout``
-        s, or after ``motion_timeout`` s; Canceled when the running goal was canceled.
+        s, or after ``timeout`` s (default ``motion_timeout``); Canceled when the running
+        goal was canceled.
         """
-        timeout = self.get_parameter('motion_timeout').value
+        if timeout is None:
+            timeout = self.get_parameter('motion_timeout').value
         silent = self.get_parameter('input_timeout').value
         start = time.monotonic()
         deadline = start + timeout

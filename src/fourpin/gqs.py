@@ -76,14 +76,18 @@ class GraspScorer:
     """Per-object GQS, closing and settling (module docstring); caches per object and setting."""
 
     def __init__(self, polygon: np.ndarray, spec: GripperSpec | None = None,
-                 gamma_step: float | None = None, du: float | None = None) -> None:
+                 gamma_step: float | None = None, du: float | None = None, *,
+                 validated: bool = False) -> None:
         """Validate ``polygon`` (object frame, m) and tabulate its silhouette.
 
         ``gamma_step`` (rad) and ``du`` (m) are the silhouette tables' steps (default
         ``config/planner.yaml``); the default region grid keeps its size in rad and m.
+        ``validated``: ``polygon`` is what :func:`fourpin.polygon.as_polygon` returned for
+        this ``spec`` (the check is not repeated; it costs ~1 ms of a plan).
         """
         self.spec = spec or default_spec()
-        self.polygon = P.as_polygon(polygon, spec=self.spec)
+        self.polygon = (np.asarray(polygon, dtype=float) if validated
+                        else P.as_polygon(polygon, spec=self.spec))
         cfg = config.load("planner")
         self.contact_tol = float(cfg["contact_tol"])
         self.silhouette = Silhouette(self.polygon, self.spec, gamma_step, du)

@@ -118,6 +118,7 @@ class Silhouette:
         self.n_half = int(np.ceil((np.linalg.norm(v, axis=1).max() + self.rho) / self.du)) + 1
         self.width = self.n_half * self.du              # tables cover u in [-width, width]
         self._prepare_pieces()
+        self.tables = bool(tables)
         if not tables:
             return
         self.upper = self._tabulate()                   # (G, 2 n_half + 1)
@@ -290,6 +291,9 @@ class Silhouette:
         (nearest at the silhouette's rims), or the nearest table column when not
         ``interpolate`` (then views of the tables, read-only).
         """
+        if not self.tables:
+            raise ValueError("this silhouette has no tables (built with tables=False): "
+                             "only upper_exact and close work on it")
         if gamma_stride < 1 or x_stride < 1 or len(self.gammas) % gamma_stride:
             raise ValueError(f"strides must be positive and gamma_stride must divide "
                              f"{len(self.gammas)}: got {gamma_stride}, {x_stride}")

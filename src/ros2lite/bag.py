@@ -13,7 +13,7 @@ import datetime
 import re
 import threading
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
@@ -21,6 +21,7 @@ from typing import Any
 
 import rclpy
 import yaml
+from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -193,6 +194,23 @@ class BagRecorder:
                   f"({sum(t.message_count for t in writer.topics.values())} messages)")
 
 
+def _spin_until_shutdown(executor: SingleThreadedExecutor, context: Context,
+                         running: Callable[[], bool] = lambda: True) -> None:
+    """Spin ``executor`` while ``running()`` and rcl is up.
+
+    A signal (Ctrl-C, SIGTERM) ends it without error, also when it shut rcl down inside
+    spin_once (rcl then raises "context is not valid"); any other error propagates.
+    """
+    try:
+        while running() and rclpy.ok(context=context):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok(context=context):
+            raise
+
+
 @contextmanager
 def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
               **options: Any) -> Iterator[BagRecorder]:
@@ -210,14 +228,10 @@ def recording(out_dir: Path, node_name: str = "rosbag2_recorder",
     failed: list[Exception] = []
 
     def spin() -> None:
-        try:
-            while not stop.is_set() and rclpy.ok(context=node.context):
-                executor.spin_once(timeout_sec=0.1)
-        except ExternalShutdownException:
-            pass  # Ctrl-C or SIGTERM: the caller finishes the bag
+        try:     # Ctrl-C or SIGTERM ends it quietly: the caller finishes the bag
+            _spin_until_shutdown(executor, node.context, lambda: not stop.is_set())
         except Exception as exc:  # noqa: BLE001 - reported to the caller on exit
-            if rclpy.ok(context=node.context):   # else a signal shut rcl down in spin_once
-                failed.append(exc)
+            failed.append(exc)
 
     thread = threading.Thread(target=spin, name="bag_recorder", daemon=True)
     recorder: BagRecorder | None = None
@@ -327,15 +341,7 @@ def record(args: argparse.Namespace) -> int:
     try:
         recorder = BagRecorder(node, uri, **options)
         recorder.start()
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # Ctrl-C or SIGTERM: the normal end of a recording
-    except RuntimeError:
-        if rclpy.ok():
-            raise
-        # the signal shut the context down inside spin_once (rcl: "context is not valid"):
-        # the normal end too
+        _spin_until_shutdown(executor, node.context)   # Ctrl-C or SIGTERM: the normal end
     finally:
         if recorder is not None:
             recorder.close()

@@ -202,7 +202,7 @@ class GraspPolicy:
         try:
             poly = polygon_from_image(rgb, cam)
             return poly, GraspScorer(poly, gamma_step=np.deg2rad(float(self.aim["gamma_step_deg"])),
-                                     du=float(self.aim["du"]))
+                                     du=float(self.aim["du"]), validated=True)
         except ValueError:
             return None
 
