@@ -38,6 +38,7 @@ def cfg_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     c["ppo"].update(run_dir=str(d / "run"), out=str(d / "policy.zip"), buffer_size=BUFFER,
                     checkpoint_every=EVERY, n_envs=2, vec_env="dummy")
     c["ppo"].pop("validation")  # early stopping is tested in test_learn_train.py
+    c["env"]["execution"] = "analytic"  # resuming is what is tested: the fast reward
     dataset.generate(c, progress=False)
     vae.train(c, progress=False)
     path = d / "learn.yaml"
