@@ -34,8 +34,9 @@ def cli_node(use_sim_time: bool = False) -> Iterator[Node]:
     """A hidden node (``_ros2lite_<pid>``) for one command; rclpy is shut down after.
 
     With ``use_sim_time`` its clock (``node.get_clock()``, its timers) follows /clock;
-    it is spun until the first /clock message (DEFAULT_SPIN_TIME s at most), as ros2cli's
-    node is spun for its spin time before the verb runs.
+    it is spun until the first /clock message (FIND_TIMEOUT s at most: discovering the
+    clock's publisher alone took > 3 s under load), as ros2cli's node is spun before the
+    verb runs; without one the clock stays at 0, said on stderr.
     """
     rclpy.init()
     node = rclpy.create_node(
@@ -43,10 +44,13 @@ def cli_node(use_sim_time: bool = False) -> Iterator[Node]:
         parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
     )
     try:
-        deadline = time.monotonic() + DEFAULT_SPIN_TIME
+        deadline = time.monotonic() + FIND_TIMEOUT
         while (use_sim_time and node.get_clock().now().nanoseconds == 0
                and time.monotonic() < deadline):
             rclpy.spin_once(node, timeout_sec=0.05)
+        if use_sim_time and node.get_clock().now().nanoseconds == 0:
+            print(f"no /clock within {FIND_TIMEOUT:.0f} s: simulated time stays 0",
+                  file=sys.stderr)
         yield node
     finally:
         node.destroy_node()
