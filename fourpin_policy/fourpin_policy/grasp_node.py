@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from fourpin_ros.conversions import (
+    CLOCK_MISMATCH,
     msg_to_image,
     points_to_msgs,
     polygon_to_msg,
@@ -92,7 +93,6 @@ from fourpin_msgs.srv import Disturb, ExecuteGrasp, GraspState, PlanGrasp
 JOINTS, CAMERA = 'joint_states', 'camera/image_raw'   # the inputs, relative names
 APPLIED = 'fourpin_gripper/applied'   # sim_node: when a gripper command took effect
 EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
-CLOCK_MISMATCH = 600.0  # s: stamps this far from the node's clock mean another time base
 STARTUP_GRACE = 5.0  # x input_timeout: the wait for an input's first message (discovery)
 # rad: the arm is at a trajectory's end (its tracking lag there is < 8e-3 rad, measured)
 GOAL_TOLERANCE = 0.01

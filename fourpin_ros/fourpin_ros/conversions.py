@@ -28,6 +28,7 @@ from fourpin_msgs.msg import Grasp
 
 RGB8 = 'rgb8'
 NS = 1_000_000_000
+CLOCK_MISMATCH = 600.0  # s: stamps this far from a node's clock mean another time base
 
 
 def to_time(seconds: float) -> Time:

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from fourpin_ros.conversions import (
+    CLOCK_MISMATCH,
     camera_info_msg,
     image_to_msg,
     msg_to_polygon,
@@ -70,7 +71,6 @@ from tf2_msgs.msg import TFMessage
 
 SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
-CLOCK_MISMATCH = 600.0  # s: a trajectory stamped this far from now is on another time base
 
 
 def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:

@@ -342,6 +342,8 @@ def record(args: argparse.Namespace) -> int:
         recorder = BagRecorder(node, uri, **options)
         recorder.start()
         _spin_until_shutdown(executor, node.context)   # Ctrl-C or SIGTERM: the normal end
+    except KeyboardInterrupt:
+        pass  # Ctrl-C before the loop (discovery, opening the bag): the normal end too
     finally:
         if recorder is not None:
             recorder.close()
