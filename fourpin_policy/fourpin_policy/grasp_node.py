@@ -15,9 +15,10 @@ certify, then release. This node only adapts ROS to it (:class:`_GraphCell`):
 - every wait counts from when its command took effect in the cell, not from when it was
   sent (under load, delivery eats into the settle and close times otherwise): trajectories
   are stamped with their start (the latest joint state) and the settle counts from their
-  end, or from when the arm got within ``GOAL_TOLERANCE`` if it came later; the gripper's
-  waits count from sim_node's acknowledgement on ``fourpin_gripper/applied`` (when it
-  publishes one);
+  end, or from when the arm got within ``GOAL_TOLERANCE`` if it came later, at most
+  ``arrival_timeout`` s after the end; an arm that has not left its start by then fails the
+  trial (a refused trajectory, which controllers only log); the gripper's waits count from
+  sim_node's acknowledgement on ``fourpin_gripper/applied`` (when it publishes one);
 - what a simulated cell tells about the grasp comes from the simulator's services:
   ``sim/grasp_state`` (pins touching, the object in {G}), ``sim/disturb`` (exact pushes
   drawn by the sequence from the trial's seeds, and the certification);
@@ -133,16 +134,27 @@ class _GraphCell:
         # played from t0 whenever it arrives (sim_node, the UR driver's controller)
         msg.header.stamp = to_time(t0)
         self.node._publish(self.node._arm_pub, msg)
-        goal, end, first = trajectory.positions[-1], t0 + trajectory.duration, []
+        start, goal = trajectory.positions[0], trajectory.positions[-1]
+        end, first = t0 + trajectory.duration, []
+        allowed = self.node.get_parameter('arrival_timeout').value
 
         def arrived() -> float | None:
-            """Return when the settle starts: the end, or when a late arm got there."""
+            """Return when the settle starts: the end, a late arm's arrival, or the timeout."""
             t = self.node._stamp(self.node._joints)
             if t < end:
                 return None
-            there = np.abs(self.node._state_nowait()[0] - goal).max() < GOAL_TOLERANCE
-            first.append(there)
-            return (end if first[0] else t) if there else None
+            arm = self.node._state_nowait()[0]
+            first.append(np.abs(arm - goal).max() < GOAL_TOLERANCE)
+            if first[-1]:
+                return end if first[0] else t
+            if t - end <= allowed:
+                return None
+            if np.abs(arm - start).max() < GOAL_TOLERANCE:   # a refusal is only logged
+                raise TimeoutError(
+                    f'the arm did not follow the trajectory on {self.node._arm_pub.topic_name}'
+                    f' ({t - end:.1f} s after its end it is still at its start): the '
+                    'controller refused it (sim_node logs why)')
+            return t   # held up on the way (a pin on the object): on from here, as in-process
 
         reached = self.node._wait_for('the arm to reach its target', arrived)
         self._until('the arm to settle', reached + settle)
@@ -225,6 +237,10 @@ class GraspNode(Node):
                             'config/learn.yaml.', read_only=True),
             'motion_timeout': _float_param(1.0, 600.0, 'Wall-clock limit of each motion or '
                                            'wait, s.'),
+            'arrival_timeout': _float_param(
+                0.1, 600.0, 'How long after a trajectory\'s end (joint_states stamps) the arm '
+                'may take to reach its target before the trial goes on (fails if the arm never '
+                'left its start), s.'),
             'input_timeout': _float_param(
                 0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited '
                 'on), or of a service being called, that fails the running trial, s.'),

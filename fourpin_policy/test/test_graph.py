@@ -18,6 +18,7 @@ from fourpin_ros.processes import ClientGraph, spin_until_done
 from rclpy.action import ActionClient
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
@@ -193,6 +194,43 @@ def test_a_camera_that_falls_silent_fails_the_grasp_naming_it(tmp_path):
         assert link['cut'] is not None, 'the trial never reached its view stage'
         assert not res.success and '/camera/image_raw' in res.message, res.message
         assert time.monotonic() - link['cut'] < 20.0   # far below the 60 s motion timeout
+
+
+def test_a_refused_trajectory_fails_the_grasp_naming_its_topic(tmp_path):
+    """
+    The arm's controller refuses a trajectory: the goal fails naming the topic, at once.
+
+    grasp_node's trajectories reach sim_node through this test's relay; from the approach
+    stage on it stamps them 1000 s late, and sim_node refuses such a trajectory (another
+    time base) and only logs it, as a UR controller logs a trajectory it rejects.
+    """
+    arm = 'scaled_joint_trajectory_controller/joint_trajectory'
+    with ClientGraph.private(tmp_path, (DOMAIN + 7) % 232, 'test_refused') as g:
+        g.timeout = 120.0
+        g.procs.start('fourpin_sim', 'sim_node', SIM)
+        g.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
+        g.procs.start('fourpin_policy', 'grasp_node',
+                      [*SIM_TIME, '-p', 'method:=planner', '-r', f'{arm}:=test/{arm}'])
+        relay = g.node.create_publisher(JointTrajectory, arm, 10)
+        link = {'late': False, 'refused': 0, 'since': None}
+
+        def forward(msg: JointTrajectory) -> None:
+            if link['late']:
+                msg.header.stamp.sec += 1000
+                link['refused'] += 1
+            relay.publish(msg)
+
+        def on_feedback(fb) -> None:
+            if fb.stage == 'approach' and not link['late']:
+                link['late'], link['since'] = True, time.monotonic()
+        g.node.create_subscription(JointTrajectory, f'test/{arm}', forward, 10)
+        spawn(g, 'cube', seed=8)
+        status, res = g.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=on_feedback)
+        assert link['refused'] >= 1, 'the trial never sent a trajectory after its approach'
+        assert not res.success and 'refused' in res.message, res.message
+        assert f'test/{arm}' in res.message, res.message
+        assert time.monotonic() - link['since'] < 30.0   # far below the 60 s motion timeout
 
 
 def test_two_cells_in_their_namespaces_grasp_at_once(tmp_path):
