@@ -20,6 +20,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from fourpin import kinematics
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
 from fourpin_msgs.action import ExecuteGrasp
@@ -196,41 +197,80 @@ def test_a_camera_that_falls_silent_fails_the_grasp_naming_it(tmp_path):
         assert time.monotonic() - link['cut'] < 20.0   # far below the 60 s motion timeout
 
 
-def test_a_refused_trajectory_fails_the_grasp_naming_its_topic(tmp_path):
-    """
-    The arm's controller refuses a trajectory: the goal fails naming the topic, at once.
+ARM = 'scaled_joint_trajectory_controller/joint_trajectory'
 
-    grasp_node's trajectories reach sim_node through this test's relay; from the approach
-    stage on it stamps them 1000 s late, and sim_node refuses such a trajectory (another
-    time base) and only logs it, as a UR controller logs a trajectory it rejects.
+
+def relayed_trial(tmp_path, domain: int, change) -> tuple:
     """
-    arm = 'scaled_joint_trajectory_controller/joint_trajectory'
-    with ClientGraph.private(tmp_path, (DOMAIN + 7) % 232, 'test_refused') as g:
+    Run one trial with grasp_node's trajectories relayed to sim_node through this test.
+
+    From the approach stage on, ``change(msg)`` may alter a trajectory (True when it did).
+    Returns (the result, how many trajectories were changed, wall s from the approach on).
+    """
+    with ClientGraph.private(tmp_path, domain, 'test_relay') as g:
         g.timeout = 120.0
         g.procs.start('fourpin_sim', 'sim_node', SIM)
         g.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
         g.procs.start('fourpin_policy', 'grasp_node',
-                      [*SIM_TIME, '-p', 'method:=planner', '-r', f'{arm}:=test/{arm}'])
-        relay = g.node.create_publisher(JointTrajectory, arm, 10)
-        link = {'late': False, 'refused': 0, 'since': None}
+                      [*SIM_TIME, '-p', 'method:=planner', '-r', f'{ARM}:=test/{ARM}'])
+        relay = g.node.create_publisher(JointTrajectory, ARM, 10)
+        link = {'changed': 0, 'since': None}
 
         def forward(msg: JointTrajectory) -> None:
-            if link['late']:
-                msg.header.stamp.sec += 1000
-                link['refused'] += 1
+            if link['since'] is not None and change(msg):
+                link['changed'] += 1
             relay.publish(msg)
 
         def on_feedback(fb) -> None:
-            if fb.stage == 'approach' and not link['late']:
-                link['late'], link['since'] = True, time.monotonic()
-        g.node.create_subscription(JointTrajectory, f'test/{arm}', forward, 10)
+            if fb.stage == 'approach' and link['since'] is None:
+                link['since'] = time.monotonic()
+        g.node.create_subscription(JointTrajectory, f'test/{ARM}', forward, 10)
         spawn(g, 'cube', seed=8)
-        status, res = g.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
-                                  feedback=on_feedback)
-        assert link['refused'] >= 1, 'the trial never sent a trajectory after its approach'
-        assert not res.success and 'refused' in res.message, res.message
-        assert f'test/{arm}' in res.message, res.message
-        assert time.monotonic() - link['since'] < 30.0   # far below the 60 s motion timeout
+        _, res = g.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                             feedback=on_feedback)
+        assert link['since'] is not None, 'the trial never reached its approach stage'
+        return res, link['changed'], time.monotonic() - link['since']
+
+
+def test_a_refused_trajectory_fails_the_grasp_naming_its_topic(tmp_path):
+    """
+    The arm's controller refuses a trajectory: the goal fails naming the topic, at once.
+
+    From the approach on the relay stamps the trajectories 1000 s late; sim_node refuses
+    such a trajectory (another time base) and only logs it, as a UR controller logs a
+    trajectory it rejects.
+    """
+    def late(msg: JointTrajectory) -> bool:
+        msg.header.stamp.sec += 1000
+        return True
+    res, changed, took = relayed_trial(tmp_path, (DOMAIN + 7) % 232, late)
+    assert changed >= 1, 'the trial sent no trajectory after its approach'
+    assert not res.success and 'refused' in res.message, res.message
+    assert f'test/{ARM}' in res.message, res.message
+    assert took < 30.0   # far below the 60 s motion timeout
+
+
+def test_an_arm_held_up_on_its_way_goes_on_as_in_process(tmp_path):
+    """
+    The descent is blocked by the table: the trial goes on from there, as in-process.
+
+    The relay moves the descent's target 30 mm lower, so the pins (6 mm above the table at
+    the grasp height) stop on the table top and the arm never reaches it.
+    """
+    model = kinematics.ArmModel.from_config()
+
+    def deeper(msg: JointTrajectory) -> bool:
+        first, last = (np.array(p.positions) for p in (msg.points[0], msg.points[-1]))
+        goal = model.gripper_pose(last)
+        if goal[2, 3] > model.gripper_pose(first)[2, 3] - 0.05:
+            return False                      # not the straight descent
+        goal[2, 3] -= 0.03
+        msg.points[-1].positions = model.ik(goal, last).tolist()
+        return True
+    res, changed, took = relayed_trial(tmp_path, (DOMAIN + 8) % 232, deeper)
+    assert changed == 1, f'{changed} descents were changed'
+    assert 'refused' not in res.message and 'timed out' not in res.message, res.message
+    assert took < 50.0   # it went on long before the 60 s motion timeout
 
 
 def test_two_cells_in_their_namespaces_grasp_at_once(tmp_path):
