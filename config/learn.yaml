@@ -94,6 +94,19 @@ ppo:                            # the paper's hyper-parameters (Sec. 4.3) + SB3 
   threads: 1
   seed: 3
 
+# Distillation (fourpin.learn.distill, `fourpin distill-policy`): the learned method's aimed
+# grasps, where they stay near the actor's own proposal, are taught back to the actor, so
+# that the plain policy aims too. Chosen on validation objects (docs/learning.md).
+distill:
+  objects: 20000                # one view each of training objects 0..: the pool's first
+  seed: 1000                    # view poses of the chunk from object k: seed + k
+  window: 0.1                   # normalised: |aim - proposal| in p1, p2, theta (0.1 = 9 deg)
+  epochs: 60
+  batch_size: 256
+  lr: 2.0e-4
+  val_fraction: 0.1             # held out for the loss curve
+  fit_seed: 0
+
 evaluate:
   poses_per_object: 5           # random view poses per held-out object
   seed: 4

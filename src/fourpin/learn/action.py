@@ -88,6 +88,29 @@ class ActionMap:
         c, s = np.cos(th), np.sin(th)
         return np.array([p1, p2, r, c * ox - s * oy, s * ox + c * oy, th])
 
+    def to_normalised(self, physical: np.ndarray, support: np.ndarray,
+                      near: float = 0.0) -> np.ndarray:
+        """The inverse of :meth:`to_physical`, unclipped: the action (6,) giving the physical
+        action (p1, p2, r, gx, gy, gtheta) (m, rad; pose in {C}) for ``support``.
+
+        A grasp and the same grasp turned by pi with p1 and p2 swapped are one; the one
+        whose theta is nearer ``near`` (normalised, as ``a5``) is returned. Components
+        outside [-1, 1] mean that the actor cannot output that grasp.
+        """
+        p1, p2, r, gx, gy, gt = (float(v) for v in physical)
+        th, alt = _wrap(gt), _wrap(gt + np.pi)
+        if abs(alt - near * self.rotation) < abs(th - near * self.rotation):
+            th, p1, p2 = alt, p2, p1
+        h = support_at(support, th + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+        length, width = h[0] + h[1], h[2] + h[3]
+        mx, my = (h[0] - h[1]) / 2, (h[2] - h[3]) / 2
+        c, s = np.cos(th), np.sin(th)
+        ox, oy = c * gx + s * gy, -s * gx + c * gy
+        return np.array([(p1 / length - self.p_scale) / self.p_span,
+                         (p2 / length - self.p_scale) / self.p_span,
+                         r / (self.r_span * length), (ox - mx) / (self.offset_span * length),
+                         (oy - my) / (self.offset_span * width), th / self.rotation])
+
 
 def object_in_grasp(view_pose: np.ndarray, grasp_in_view: np.ndarray) -> np.ndarray:
     """Object pose (x, y, gamma) in {G} from its pose in {V} and the pose of {G} in {V}."""

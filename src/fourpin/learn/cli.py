@@ -1,4 +1,5 @@
-"""``fourpin dataset | train-vae | train-policy | evaluate-policy | compare-policies``."""
+"""``fourpin dataset | train-vae | train-policy | distill-policy | evaluate-policy |
+compare-policies``."""
 
 from __future__ import annotations
 
@@ -75,6 +76,19 @@ def _train_policy(args: argparse.Namespace) -> int:
     return 0
 
 
+def _distill_policy(args: argparse.Namespace) -> int:
+    from fourpin.learn.distill import distill
+
+    cfg = load_config(args.config)
+    log = distill(cfg, args.policy, args.out, args.objects, args.workers, args.executor,
+                  args.address, progress=not args.no_progress)
+    last = log["history"][-1]
+    print(json.dumps({k: log[k] for k in ("policy_in_sha256", "policy_out_sha256", "views",
+                                          "local_targets", "wall_s")}
+                     | {"val_loss": [log["history"][0]["val_loss"], last["val_loss"]]}))
+    return 0
+
+
 def _evaluate_policy(args: argparse.Namespace) -> int:
     from fourpin.learn.evaluate import evaluate
     from fourpin.learn.policy import GraspPolicy
@@ -132,6 +146,17 @@ def register(subparsers: Any) -> None:
     common(p)
     p.add_argument("--episodes", type=int, help="override ppo.total_episodes")
     p.set_defaults(func=_train_policy)
+
+    p = subparsers.add_parser(
+        "distill-policy", help="teach the learned method's aimed grasps back to the actor "
+        "(one round of expert iteration; config distill)")
+    common(p)
+    p.add_argument("--policy", help="policy zip to start from (default ppo.out)")
+    p.add_argument("--out", help="where the distilled policy goes (default: --policy itself)")
+    p.add_argument("--objects", type=int, help="override distill.objects")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_executor_arguments(p, "a chunk of views")
+    p.set_defaults(func=_distill_policy)
 
     p = subparsers.add_parser("evaluate-policy",
                               help="analytic success of the policy on held-out objects")
