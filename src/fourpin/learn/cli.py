@@ -152,7 +152,9 @@ def register(subparsers: Any) -> None:
         "(one round of expert iteration; config distill)")
     common(p)
     p.add_argument("--policy", help="policy zip to start from (default ppo.out)")
-    p.add_argument("--out", help="where the distilled policy goes (default: --policy itself)")
+    p.add_argument("--out", required=True,
+                   help="where the distilled policy goes (the same path as --policy "
+                        "replaces it)")
     p.add_argument("--objects", type=int, help="override distill.objects")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_executor_arguments(p, "a chunk of views")

@@ -67,9 +67,11 @@ def _teach_chunk(policy_path: str, cfg: dict[str, Any], start: int, n: int,
     from fourpin.learn.policy import GraspPolicy
     from fourpin.random_objects import training_set
 
-    if policy_path not in _TEACHERS:    # one per worker process
-        _TEACHERS[policy_path] = GraspPolicy.load(policy_path, cfg)
-    teacher = _TEACHERS[policy_path]
+    key = f"{policy_path}:{sha256(policy_path)}"     # a file distilled in place is new
+    if key not in _TEACHERS:    # one per worker process
+        _TEACHERS.clear()
+        _TEACHERS[key] = GraspPolicy.load(policy_path, cfg)
+    teacher = _TEACHERS[key]
     render = make_renderer(cfg["dataset"]["renderer"])
     polys = training_set(n, skip=start)
     poses = sample_view_poses(polys, np.arange(n), cfg["view"],
