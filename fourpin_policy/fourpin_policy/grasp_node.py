@@ -279,11 +279,13 @@ class GraspNode(Node):
         self._disturb_cli = self.create_client(Disturb, 'sim/disturb', callback_group=io)
         self._state_cli = self.create_client(GraspState, 'sim/grasp_state', callback_group=io)
         self._busy = threading.Lock()       # one trial at a time, goal or service request
+        self._reserved: bytes | None = None  # the accepted goal that holds _busy, not yet run
         self._stage: Callable[[str], None] = lambda _s: None
         self._cancelled: Callable[[], bool] = lambda: False
         trials = ReentrantCallbackGroup()
         ActionServer(self, ExecuteGraspAction, EXECUTE, self._on_goal,
                      goal_callback=self._on_goal_request,
+                     handle_accepted_callback=self._on_goal_accepted,
                      cancel_callback=lambda _goal: CancelResponse.ACCEPT, callback_group=trials)
         self.create_service(ExecuteGrasp, EXECUTE, self._on_execute, callback_group=trials)
         if self.get_parameter('method').value != 'planner':
@@ -570,8 +572,22 @@ class GraspNode(Node):
         """One trial at a time: a goal arriving during one is rejected."""
         return GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT
 
+    def _on_goal_accepted(self, handle: Any) -> None:
+        """
+        Take the trial for a goal as it is accepted, then schedule its execution.
+
+        Taken only when the execution starts, a goal that arrives before the executor runs
+        the first goal's callback would be accepted too.
+        """
+        if self._busy.acquire(blocking=False):
+            self._reserved = bytes(handle.goal_id.uuid)
+        handle.execute()
+
     def _on_goal(self, handle: Any) -> ExecuteGraspAction.Result:
         """Run the goal's trial, publishing the stages as feedback; a cancel stops it."""
+        reserved = self._reserved == bytes(handle.goal_id.uuid)
+        if reserved:
+            self._reserved = None
         t0 = self._now()
 
         def stage(name: str) -> None:
@@ -579,7 +595,7 @@ class GraspNode(Node):
                                                                 elapsed=self._now() - t0))
 
         ok, message, result = self._execute(handle.request, stage,
-                                            lambda: handle.is_cancel_requested)
+                                            lambda: handle.is_cancel_requested, reserved)
         if handle.is_cancel_requested:
             handle.canceled()
         else:
@@ -593,16 +609,16 @@ class GraspNode(Node):
                                                              lambda: False)
         return res
 
-    def _execute(self, req: Any, stage: Callable[[str], None], cancelled: Callable[[], bool]
-                 ) -> tuple[bool, str, GraspResult]:
+    def _execute(self, req: Any, stage: Callable[[str], None], cancelled: Callable[[], bool],
+                 reserved: bool = False) -> tuple[bool, str, GraspResult]:
         """
         Run one trial of the request (method, disturb, disturbance_n, seeds).
 
         Returns (success, message, result); ``stage(name)`` is told each stage and
-        ``cancelled()`` polled.
+        ``cancelled()`` polled. ``reserved``: the caller already holds the trial lock.
         """
         result = GraspResult()
-        if not self._busy.acquire(blocking=False):
+        if not (reserved or self._busy.acquire(blocking=False)):
             return False, 'another grasp trial is running', result
         self._stage, self._cancelled = stage, cancelled
         try:
