@@ -33,8 +33,6 @@ def test_to_normalised_inverts_to_physical(action_map: ActionMap) -> None:
         support = support_function(poly - poly.mean(axis=0))
         for a in rng.uniform(-0.9, 0.9, (20, 6)):
             phys = action_map.to_physical(a, support)
-            if not np.all(np.isfinite(phys)):
-                continue
             rng_p = action_map.spec.ranges
             if not (rng_p["p1"][0] < phys[0] < rng_p["p1"][1]
                     and rng_p["p2"][0] < phys[1] < rng_p["p2"][1]
