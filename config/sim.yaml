@@ -120,3 +120,10 @@ certification:
   # changed friction: a rebuilt contact set kicks a wedged tip out otherwise (measured:
   # the star's planner grasp, frictionless from the start, 6.5 mm without it, 0.15 mm with)
   recontact_time: 0.1
+  # PGS iterations of the certification rig alone (the cell and Table 1 keep
+  # physics.solver_iterations). A frictionless column squeezed 2 x 20 N into a pin wedge is
+  # a stiffer contact problem than a close with friction: at 40 iterations the solver
+  # squirts such grasps out of valleys 0.9-3.1 mm deep (families_validation bars and
+  # brackets, both push draws failing), at 200 they hold; 100, 200, 400 and 200 at a 1 ms
+  # step agree (docs/results.md, "A converged judge"). Costs ~1.5 s per certification.
+  solver_iterations: 200

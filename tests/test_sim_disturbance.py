@@ -116,10 +116,26 @@ def test_four_pins_on_two_parallel_edges_hold_by_friction_but_are_not_certified(
 
 
 def test_certification_needs_a_frictionless_rig(rig, cube_plan):
-    assert rig.certifier() is rig
     with pytest.raises(ValueError, match="near_zero"):
         DisturbanceRig().certify(shapes.get("cube"), cube_plan.params, cube_plan.pose,
                                  np.random.default_rng(0))
+
+
+def test_the_certifier_solves_with_the_certification_iterations(rig):
+    """Table 1's frictionless rig runs at the cell's solver iterations; its grasps are
+    certified by a rig of its own at ``certification.solver_iterations``, which certifies
+    with itself."""
+    import pybullet as pb
+
+    def iterations(r: DisturbanceRig) -> int:
+        """Return the PGS iterations of the rig's physics client."""
+        return pb.getPhysicsEngineParameters(physicsClientId=r.world.client)["numSolverIterations"]
+
+    cert = rig.certifier()
+    assert cert is not rig and cert.friction == "near_zero"
+    assert iterations(rig) == rig.cfg["physics"]["solver_iterations"]
+    assert iterations(cert) == rig.cfg["certification"]["solver_iterations"] != iterations(rig)
+    assert cert.certifier() is cert and rig.certifier() is cert
 
 
 def test_a_valley_that_needs_a_finer_fit_than_the_physics_is_no_grasp(monkeypatch):

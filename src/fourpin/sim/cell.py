@@ -229,7 +229,7 @@ class GraspCell:
         if self.object is None:
             raise ValueError("no object spawned")
         if self._certifier is None:
-            self._certifier = DisturbanceRig("near_zero", self.cfg)
+            self._certifier = DisturbanceRig.certification_rig(self.cfg)
         pose = tuple(float(v) for v in self.object_pose_in_gripper())
         return self._certifier.certify(self.object.polygon, self.gripper.params(), pose,
                                        np.random.default_rng(seed))

@@ -32,12 +32,14 @@ SI units (m, rad, N, s).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 import pybullet as pb
 
+from fourpin import config
 from fourpin import polygon as P
 from fourpin.closure import pins_form_closure
 from fourpin.forces import Certification, random_push
@@ -294,13 +296,22 @@ class DisturbanceRig:
         pins[:2, 1], pins[2:, 1] = st[0][0], -st[1][0]   # palm 1 moves along +y, palm 2 -y
         return pins
 
+    @classmethod
+    def certification_rig(cls, sim_config: dict[str, Any] | None = None) -> DisturbanceRig:
+        """The frictionless rig that certifies grasps: ``near_zero`` friction, solved with
+        ``certification.solver_iterations`` (``config/sim.yaml``) instead of the cell's."""
+        cfg = copy.deepcopy(sim_config or config.load("sim"))
+        cfg["physics"]["solver_iterations"] = int(cfg["certification"]["solver_iterations"])
+        return cls("near_zero", cfg)
+
     def certifier(self) -> DisturbanceRig:
-        """The frictionless rig that certifies this rig's grasps: itself in ``near_zero``
-        mode, else one built on first use (closed with this one)."""
-        if self.friction == "near_zero":
+        """The rig that certifies this rig's grasps: itself when it is a
+        :meth:`certification_rig`, else one built on first use (closed with this one)."""
+        phys, cert = self.cfg["physics"], self.cfg["certification"]
+        if self.friction == "near_zero" and phys["solver_iterations"] == cert["solver_iterations"]:
             return self
         if self._certifier is None:
-            self._certifier = DisturbanceRig("near_zero", self.cfg)
+            self._certifier = DisturbanceRig.certification_rig(self.cfg)
         return self._certifier
 
     def certify(self, poly: np.ndarray, params: GripperParams,
