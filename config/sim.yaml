@@ -123,7 +123,8 @@ certification:
   # PGS iterations of the certification rig alone (the cell and Table 1 keep
   # physics.solver_iterations). A frictionless column squeezed 2 x 20 N into a pin wedge is
   # a stiffer contact problem than a close with friction: at 40 iterations the solver
-  # squirts such grasps out of valleys 0.9-3.1 mm deep (families_validation bars and
-  # brackets, both push draws failing), at 200 they hold; 100, 200, 400 and 200 at a 1 ms
-  # step agree (docs/results.md, "A converged judge"). Costs ~1.5 s per certification.
+  # squirts such grasps out of valleys 0.9-3.1 mm deep (families_validation bars, both
+  # push draws failing) and passes some 0.3-0.5 mm ones; 200 agrees with 400 and with 200
+  # at a 1 ms step on 18-19 of 20 such draws, 100 on 16 (docs/results.md, "A converged
+  # judge"). Costs ~1.5 s per certification.
   solver_iterations: 200

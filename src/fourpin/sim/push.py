@@ -14,7 +14,9 @@ force-limited palms and pushed by :func:`certify_pushes`, the object must stay w
 the disturbance thresholds (2 mm, 2 deg relative to {G}, from the reached pose, after
 each release) under ``certification.force`` N at its centre of mass, then the same force
 at a random point up to ``certification.max_offset`` m from it (a torque), each in a
-random planar direction for ``certification.duration`` s.
+random planar direction for ``certification.duration`` s. The certification rig solves
+with ``certification.solver_iterations``, more than the cell's: the frictionless squeeze
+into a pin wedge needs them for a converged verdict (``config/sim.yaml``).
 
 Why closed again, not friction switched off in place: Bullet keeps the friction a
 contact point was created with, and rebuilding a standing contact set leaves one point
