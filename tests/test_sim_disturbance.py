@@ -4,6 +4,7 @@ the certification tells form closure from a friction grasp."""
 from __future__ import annotations
 
 import numpy as np
+import pybullet as pb
 import pytest
 
 from fourpin import shapes
@@ -125,8 +126,6 @@ def test_the_certifier_solves_with_the_certification_iterations(rig):
     """Table 1's frictionless rig runs at the cell's solver iterations; its grasps are
     certified by a rig of its own at ``certification.solver_iterations``, which certifies
     with itself."""
-    import pybullet as pb
-
     def iterations(r: DisturbanceRig) -> int:
         """Return the PGS iterations of the rig's physics client."""
         return pb.getPhysicsEngineParameters(physicsClientId=r.world.client)["numSolverIterations"]

@@ -27,6 +27,7 @@ _COMMANDS: list[str] = [
     "fourpin.cli",
     "fourpin.evaluation.table1",
     "fourpin.evaluation.table2",
+    "fourpin.evaluation.failures",
     "fourpin.evaluation.figures",
     "fourpin.evaluation.animate",
     "fourpin.learn.cli",
