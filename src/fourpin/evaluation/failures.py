@@ -98,7 +98,8 @@ def outline_valley(poly: np.ndarray, params: tuple[float, ...],
 def diagnose(result: dict[str, Any], force: float = 0.5, draws: int = 4,
              progress: bool = True) -> dict[str, Any]:
     """Classify every trial of a Table 2 ``result`` (its JSON object, with ``per_trial``
-    and ``object_set``) that was not certified; the counts by class and by family."""
+    and ``object_set``) that was not certified; the counts by class, by family and by
+    :func:`outline_valley`."""
     from fourpin import random_objects
 
     if not np.isfinite(force) or force <= 0:
