@@ -7,6 +7,11 @@ fov_deg: 45.0            # vertical = horizontal field of view (square pixels)
 view_distance: 0.15      # m, camera centre -> object top face during the pre-grasp view
 near: 0.01               # m, clipping planes
 far: 1.0
+# samples per pixel along each axis of the rendered in-hand camera (fourpin.sim.camera):
+# TinyRenderer samples pixel centres only, and its staircase edges read as 0.2-0.5 mm
+# bumps on the recovered contour, fake valleys on thin bars. 2 x 2 blends edge pixels by
+# coverage (an image costs 4 x: about 60 ms at 256 px on this CPU, 260 ms at 4 x 4)
+supersample: 2
 train_size: 64           # px, smaller square images used for CPU training (resize)
 # The third-person camera of `fourpin animate` (fourpin.sim.camera.ThirdPersonCamera):
 # fixed beside the cell, looking at a point target_height above the object's spawn place,

@@ -1,4 +1,5 @@
-"""In-hand camera: K-exact rendering in {G}, segmentable colours, the small-image option."""
+"""In-hand camera: K-exact rendering in {G}, segmentable colours, edges blended by coverage,
+the small-image option."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from fourpin import polygon as P
 from fourpin import shapes
 from fourpin.sim.camera import TopViewRenderer
 from fourpin.vision.camera import CameraModel
-from fourpin.vision.contour import polygon_from_image
+from fourpin.vision.contour import objectness, polygon_from_image
 
 
 @pytest.fixture(scope="module")
@@ -55,3 +56,37 @@ def test_cached_bodies_do_not_leak_into_other_views(renderer):
     renderer(shapes.get("star"), np.array([0.01, 0.0, 0.3]))
     b = renderer(shapes.get("cube"), np.zeros(3))
     np.testing.assert_array_equal(a, b)
+
+
+def test_supersampled_edges_read_the_outline_as_the_reference_rasteriser():
+    # a thin bar turned off the pixel axes: one sample per pixel draws staircase edges,
+    # whose contour wanders about the true one; 2 x 2 samples blend the edge pixels
+    bar = P.as_polygon(np.array([[-0.02, -0.0045], [0.02, -0.0045], [0.02, 0.0045],
+                                 [-0.02, 0.0045]]), check_span=False)
+    pose = np.array([0.0013, -0.0007, 0.23])
+    cam = CameraModel.from_config()
+    truth = shapely.Polygon(P.transform(bar, *pose))
+    ref = objectness(cam.render_polygon(P.transform(bar, *pose)))
+    edge = (ref > 0.02) & (ref < 0.98)
+    out = {}
+    for s in (1, 2):
+        r = TopViewRenderer(cam, supersample=s)
+        try:
+            img = r(bar, pose)
+        finally:
+            r.close()
+        t = objectness(img)
+        seen = shapely.Polygon(polygon_from_image(img, cam))
+        out[s] = (np.sum((t > 0.02) & (t < 0.98)) / edge.sum(), np.abs(t - ref)[edge].mean(),
+                  seen.symmetric_difference(truth).area / truth.length,
+                  len(seen.exterior.coords) - 1)
+    assert out[1][0] == 0.0 and out[2][0] > 0.5          # hard edges / blended ones
+    assert out[2][1] < 0.5 * out[1][1]                   # coverage near the reference's
+    assert out[2][2] < 0.1e-3 and out[2][2] < out[1][2]  # m, mean contour error
+    # the staircase's teeth survive the contour's simplification as extra corners
+    assert out[2][3] <= 10 < out[1][3]
+
+
+def test_supersample_must_be_positive():
+    with pytest.raises(ValueError, match="supersample"):
+        TopViewRenderer(CameraModel.from_config(), supersample=0)

@@ -31,7 +31,8 @@ learned method: VAE+PPO proposals aimed at their valleys' bottoms,
 :meth:`fourpin.learn.policy.GraspPolicy.plan`) and ``plain_policy`` (the VAE+PPO action
 alone, as in the paper). Objects come from ``--set`` (:func:`fourpin.random_objects.object_set`:
 ``test`` by default; ``validation`` and ``families_validation`` for choosing settings;
-``test2``, ``test3``, ``families``, ``families2``, ``family:<name>``).
+``test2``, ``test3``, ``test4``, ``families``, ``families2``, ``families3``,
+``family:<name>``).
 
 Trial seeds are ``(seed, object, trial)``, so all methods see the same object poses and
 forces. Planning time is the mean wall time of the plan's timed call. The result prints
@@ -397,9 +398,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--objects", type=int, default=100, help="objects of the set (1-1000, "
                                                             "default 100)")
     p.add_argument("--set", default="test",
-                   help="object set: test (default), test2, test3, validation, training, "
-                        "families (the held-out families in turn), families_validation, "
-                        "families2 or family:NAME (fourpin.random_objects.object_set)")
+                   help="object set: test (default), test2, test3, test4, validation, "
+                        "training, families (the held-out families in turn), "
+                        "families_validation, families2, families3 or family:NAME "
+                        "(fourpin.random_objects.object_set)")
     p.add_argument("--trials", type=int, default=5, help="trials per object (default 5)")
     p.add_argument("--force", type=float, default=5.0, help="disturbance force, N (default 5)")
     p.add_argument("--beyond", type=float, nargs="+", default=(), metavar="F",

@@ -2,7 +2,11 @@
 
 Intrinsics are those of ``fourpin.vision.camera.CameraModel`` (``config/camera.yaml``):
 the OpenGL projection is built from K with the OpenCV pixel-centre convention, so a point
-the model projects to (u, v) is drawn in column u, row v. The optical frame is {G}
+the model projects to (u, v) is drawn in column u, row v. TinyRenderer samples one point
+per pixel (hard, staircase edges); a camera's pixel integrates the light over its area, so
+each image is drawn ``supersample`` x larger and box-averaged (``config/camera.yaml``): edge
+pixels blend the object and table colours by coverage, as the reference rasteriser
+``CameraModel.render_polygon`` draws them. The optical frame is {G}
 (x right = columns, y down = rows, z along the approach axis). Lighting is flat (ambient
 only): the object and table keep exactly the colours of ``config/objects.yaml``, which
 ``fourpin.vision.contour`` segments. Lengths in metres.
@@ -15,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import cv2
 import numpy as np
 import pybullet as pb
 
@@ -53,10 +58,16 @@ def view_matrix(t_w_cam: np.ndarray) -> list[float]:
 class InHandCamera:
     """Renders RGB images of a world from a camera pose with the model's intrinsics."""
 
-    def __init__(self, world: World, camera: CameraModel | None = None) -> None:
-        """Bind to ``world``; ``camera`` defaults to ``CameraModel.from_config()``."""
+    def __init__(self, world: World, camera: CameraModel | None = None,
+                 supersample: int | None = None) -> None:
+        """Bind to ``world``; ``camera`` defaults to ``CameraModel.from_config()``,
+        ``supersample`` (samples per pixel along each axis) to ``config/camera.yaml``."""
         self.world = world
         self.model = camera or CameraModel.from_config()
+        s = int(config.load("camera")["supersample"] if supersample is None else supersample)
+        if s < 1:
+            raise ValueError(f"supersample must be a positive integer, got {s}")
+        self.supersample = s
         self._proj: dict[tuple[int, int], list[float]] = {}
 
     def intrinsics(self, size: int | None = None) -> CameraModel:
@@ -69,15 +80,21 @@ class InHandCamera:
         ``size`` renders a smaller square image (e.g. 64 for training) with K scaled to it.
         """
         cam = self.intrinsics(size)
-        key = (cam.width, cam.height)
+        s = self.supersample
+        # the s x finer camera's pixel centres average onto this one's: the same K scaled
+        fine = cam.resize((cam.width * s, cam.height * s))
+        key = (fine.width, fine.height)
         if key not in self._proj:
-            self._proj[key] = projection_matrix(cam)
+            self._proj[key] = projection_matrix(fine)
         _, _, rgba, _, _ = pb.getCameraImage(
-            cam.width, cam.height, viewMatrix=view_matrix(t_w_cam),
+            fine.width, fine.height, viewMatrix=view_matrix(t_w_cam),
             projectionMatrix=self._proj[key], renderer=pb.ER_TINY_RENDERER, shadow=0,
             lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
             flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client)
-        return np.asarray(rgba, np.uint8).reshape(cam.height, cam.width, 4)[..., :3].copy()
+        rgb = np.asarray(rgba, np.uint8).reshape(fine.height, fine.width, 4)[..., :3]
+        if s > 1:
+            return cv2.resize(rgb, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+        return rgb.copy()
 
 
 class TopViewRenderer:
@@ -89,11 +106,16 @@ class TopViewRenderer:
     """
 
     def __init__(self, camera: CameraModel | None = None, size: int | None = None,
-                 cache_size: int = 16) -> None:
-        """Build the world; ``size`` renders square images of that many pixels."""
+                 cache_size: int = 16, supersample: int | None = None) -> None:
+        """Build the world; ``size`` renders square images of that many pixels,
+        ``supersample`` as :class:`InHandCamera`'s."""
         self.world = World(gravity=False)
+        try:
+            self.camera = InHandCamera(self.world, camera, supersample)
+        except ValueError:
+            self.world.close()
+            raise
         self.world.add_table()
-        self.camera = InHandCamera(self.world, camera)
         self.size = size
         self.objects = ObjectFactory(self.world)
         self._cache: dict[bytes, SimObject] = {}
