@@ -3,6 +3,8 @@ the certification tells form closure from a friction grasp."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pybullet as pb
 import pytest
@@ -135,6 +137,46 @@ def test_the_certifier_solves_with_the_certification_iterations(rig):
     assert iterations(rig) == rig.cfg["physics"]["solver_iterations"]
     assert iterations(cert) == rig.cfg["certification"]["solver_iterations"] != iterations(rig)
     assert cert.certifier() is cert and rig.certifier() is cert
+
+
+# families_validation bar 31 as a policy trial left it (rounded to 1 um): a chamfered bar
+# in a valley 1.9 mm deep, pins on both chamfers of each end
+_BAR = np.array([[-0.008884, 0.01628], [-0.014325, 0.01619], [-0.016655, 0.013781],
+                 [-0.016565, 0.008341], [0.008934, -0.016327], [0.014091, -0.016242],
+                 [0.016699, -0.013546], [0.016614, -0.008388]])
+_BAR_GRASP = (GripperParams(0.040559, 0.040407, 0.014195, -0.000301),
+              (-0.0000215, 0.0001496, 0.757620))
+
+
+def test_stacked_pin_cylinders_keep_a_line_contact_under_the_push():
+    """Why the certification rig stacks ``certification.pin_segments`` cylinders per pin:
+    with one, the push's onset collapses a pin's contact manifold and the frictionless
+    bar is flung out of its valley in one of these draws; stacked, every draw holds it
+    within the thresholds."""
+    from fourpin import config
+
+    cfg = config.load("sim")
+    assert cfg["certification"]["pin_segments"] > 1
+    one = copy.deepcopy(cfg)
+    one["certification"]["pin_segments"] = 1
+    outcomes = {}
+    for name, c in (("one", one), ("stacked", cfg)):
+        rig = DisturbanceRig.certification_rig(c)
+        try:
+            assert rig.pin_segments == c["certification"]["pin_segments"]
+            outcomes[name] = [rig.certify(_BAR, *_BAR_GRASP, np.random.default_rng(s))
+                              for s in range(4)]
+        finally:
+            rig.close()
+    assert all(o.form_closure for os_ in outcomes.values() for o in os_)
+    assert not all(o.certified for o in outcomes["one"])
+    assert max(p.displacement for o in outcomes["one"] for p in o.pushes) > 0.02
+    assert all(o.certified for o in outcomes["stacked"])
+
+
+def test_pin_segments_are_checked():
+    with pytest.raises(ValueError, match="pin_segments"):
+        DisturbanceRig("near_zero", pin_segments=0)
 
 
 def test_a_valley_that_needs_a_finer_fit_than_the_physics_is_no_grasp(monkeypatch):

@@ -102,10 +102,14 @@ class DisturbanceRig:
     """A fixed, downward-pointing four-pin gripper: runs disturbance trials."""
 
     def __init__(self, friction: str = "normal",
-                 sim_config: dict[str, Any] | None = None) -> None:
-        """Build the rig; ``friction`` is ``"normal"`` or ``"near_zero"``."""
+                 sim_config: dict[str, Any] | None = None, pin_segments: int = 1) -> None:
+        """Build the rig; ``friction`` is ``"normal"`` or ``"near_zero"``; each pin is
+        ``pin_segments`` stacked cylinders (one contact manifold each) of its length."""
         if friction not in FRICTION_MODES:
             raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
+        if int(pin_segments) < 1 or int(pin_segments) != pin_segments:
+            raise ValueError(f"pin_segments must be a positive integer, got {pin_segments!r}")
+        self.pin_segments = int(pin_segments)
         self.world = World(sim_config=sim_config)
         self.cfg = self.world.cfg
         self.friction = friction
@@ -137,10 +141,12 @@ class DisturbanceRig:
         c = self.world.client
         if self.body is not None:
             pb.removeBody(self.body, physicsClientId=c)
-        r, length = self.spec.pin_radius, self.spec.pin_length
+        r, length, n = self.spec.pin_radius, self.spec.pin_length, self.pin_segments
+        seg = length / n
         shapes_ = [pb.createCollisionShapeArray(
-            [pb.GEOM_CYLINDER] * 2, radii=[r] * 2, lengths=[length] * 2,
-            collisionFramePositions=[[x, 0.0, length / 2] for x in pins[2 * k:2 * k + 2, 0]],
+            [pb.GEOM_CYLINDER] * (2 * n), radii=[r] * (2 * n), lengths=[seg] * (2 * n),
+            collisionFramePositions=[[x, 0.0, (i + 0.5) * seg]
+                                     for x in pins[2 * k:2 * k + 2, 0] for i in range(n)],
             physicsClientId=c) for k in (0, 1)]
         pos, quat = pose_to_pb(self.t_wg)
         body = pb.createMultiBody(
@@ -299,16 +305,19 @@ class DisturbanceRig:
     @classmethod
     def certification_rig(cls, sim_config: dict[str, Any] | None = None) -> DisturbanceRig:
         """The frictionless rig that certifies grasps: ``near_zero`` friction, solved with
-        ``certification.solver_iterations`` (``config/sim.yaml``) instead of the cell's."""
+        ``certification.solver_iterations`` (``config/sim.yaml``) instead of the cell's,
+        each pin ``certification.pin_segments`` stacked cylinders."""
         cfg = copy.deepcopy(sim_config or config.load("sim"))
         cfg["physics"]["solver_iterations"] = int(cfg["certification"]["solver_iterations"])
-        return cls("near_zero", cfg)
+        return cls("near_zero", cfg, int(cfg["certification"]["pin_segments"]))
 
     def certifier(self) -> DisturbanceRig:
         """The rig that certifies this rig's grasps: itself when it is a
         :meth:`certification_rig`, else one built on first use (closed with this one)."""
         phys, cert = self.cfg["physics"], self.cfg["certification"]
-        if self.friction == "near_zero" and phys["solver_iterations"] == cert["solver_iterations"]:
+        if (self.friction == "near_zero"
+                and phys["solver_iterations"] == cert["solver_iterations"]
+                and self.pin_segments == cert["pin_segments"]):
             return self
         if self._certifier is None:
             self._certifier = DisturbanceRig.certification_rig(self.cfg)

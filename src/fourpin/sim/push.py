@@ -16,7 +16,9 @@ each release) under ``certification.force`` N at its centre of mass, then the sa
 at a random point up to ``certification.max_offset`` m from it (a torque), each in a
 random planar direction for ``certification.duration`` s. The certification rig solves
 with ``certification.solver_iterations``, more than the cell's: the frictionless squeeze
-into a pin wedge needs them for a converged verdict (``config/sim.yaml``).
+into a pin wedge needs them for a converged verdict; and each of its pins is
+``certification.pin_segments`` stacked cylinders, so that a pin's line contact along the
+column keeps points over its height when the push starts (``config/sim.yaml``).
 
 Why closed again, not friction switched off in place: Bullet keeps the friction a
 contact point was created with, and rebuilding a standing contact set leaves one point
