@@ -128,9 +128,9 @@ certification:
   # at a 1 ms step on 18-19 of 20 such draws, 100 on 16 (docs/results.md, "A converged
   # judge"). Costs ~1.5 s per certification.
   solver_iterations: 200
-  # stacked cylinders per pin on the certification rig alone. Bullet keeps at most four
-  # points in a pin's contact manifold with the column; at a push's onset one cylinder's
-  # line contact can collapse to a point it tilts the frictionless column over, and the
-  # column is flung out of a valley 1.9 mm deep (measured: families_validation bar 31,
-  # 2 of 6 push draws with 1 cylinder, 0 of 6 with 4). Each stacked piece keeps its own.
+  # stacked cylinders per pin, on the certification rig alone. Bullet keeps at most four
+  # points in a pin's contact manifold with the column. When a push starts, one
+  # cylinder's line contact can collapse to a single point; the frictionless column tilts
+  # over it and is flung out of a valley 1.9 mm deep (measured: families_validation bar
+  # 31, 2 of 6 push draws with 1 cylinder, 0 of 6 with 4). Each piece keeps its manifold.
   pin_segments: 4
