@@ -190,18 +190,23 @@ def test_topic_echo_without_type_of_an_unknown_topic_fails(env: dict[str, str]) 
 
 
 def echo_while_publishing(env: dict[str, str], topic: str, *pub_args: str) -> dict:
-    """One message of ``topic`` (PointStamped) received while ``topic pub`` sends it."""
+    """One message of ``topic`` (PointStamped) received while ``topic pub`` sends it at
+    5 Hz. Not ``--once``: the writer can match the echo's best-effort reader before the
+    reader matches it, and the one message is then lost (seen under load)."""
     kind = "geometry_msgs/msg/PointStamped"
-    echo = subprocess.Popen([sys.executable, "-m", "ros2lite", "topic", "echo", "--once",
-                             topic, kind], env=env, stdout=subprocess.PIPE, text=True)
+    cmd = [sys.executable, "-m", "ros2lite", "topic"]
+    echo = subprocess.Popen([*cmd, "echo", "--once", topic, kind], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    pub = subprocess.Popen([*cmd, "pub", "-r", "5", *pub_args, topic, kind,
+                            "{header: auto, point: {x: 1.5}}"], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        pub = ros2(env, "topic", "pub", "--once", "--keep-alive", "1", *pub_args, topic, kind,
-                   "{header: auto, point: {x: 1.5}}")
-        assert pub.returncode == 0, pub.stderr
         out, _ = echo.communicate(timeout=30)
+        assert pub.poll() is None, pub.communicate()[1]
     finally:
-        if echo.poll() is None:
-            stop(echo)
+        for proc in (echo, pub):
+            if proc.poll() is None:
+                stop(proc)
     return yaml.safe_load(out.split("---")[0])
 
 
