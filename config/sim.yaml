@@ -129,8 +129,9 @@ certification:
   # judge"). Costs ~1.5 s per certification.
   solver_iterations: 200
   # stacked cylinders per pin, on the certification rig alone. Bullet keeps at most four
-  # points in a pin's contact manifold with the column. When a push starts, one
-  # cylinder's line contact can collapse to a single point; the frictionless column tilts
-  # over it and is flung out of a valley 1.9 mm deep (measured: families_validation bar
-  # 31, 2 of 6 push draws with 1 cylinder, 0 of 6 with 4). Each piece keeps its manifold.
+  # points in a pin's contact manifold with the column. When a push starts, the pins'
+  # contact points can fall away (measured: 13 to 7 in two steps); the frictionless
+  # column tilts over what is left and is flung out of a valley 1.9 mm deep
+  # (families_validation bar 31, 2 of 6 push draws with 1 cylinder, 0 of 6 with 4).
+  # Each piece keeps its own manifold.
   pin_segments: 4
