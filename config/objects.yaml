@@ -26,10 +26,11 @@ random:
   test2_seed_start: 3000000        # a second, untouched mixed test set
   test3_seed_start: 5000000        # a third mixed test set, untouched until its one run
   test4_seed_start: 6000000        # a fourth, for the supersampled camera's one run
+  test5_seed_start: 7000000        # a fifth, untouched until the stacked-pin judge's one run
   # held-out family k: seeds family_seed_start + 100000 k + i; the splits of that block
   # (fourpin.random_objects): i < 50000 the test set "families", from 50000
-  # "families_validation" (for choosing settings), from 80000 "families2" (a second test),
-  # from 90000 "families3" (a third)
+  # "families_validation" (for choosing settings), from 70000 "families4" (a fourth test),
+  # from 80000 "families2" (a second), from 90000 "families3" (a third)
   family_seed_start: 4000000
   size: [0.035, 0.070]   # m, range of the largest extent (hull diameter)
   max_vertices: 64       # GQS cost grows with the edge count

@@ -215,11 +215,12 @@ def test_sets_disjoint():
 
 
 def test_object_set_names():
-    assert R.SET_NAMES[:6] == ("test", "test2", "validation", "training", "test3", "test4")
-    assert R.SET_NAMES[6:] == ("families", "families_validation", "families2", "families3",
-                               *(f"family:{f}" for f in R.HELD_OUT_FAMILIES))
+    assert R.SET_NAMES[:7] == ("test", "test2", "validation", "training", "test3", "test4",
+                               "test5")
+    assert R.SET_NAMES[7:] == ("families", "families_validation", "families2", "families3",
+                               "families4", *(f"family:{f}" for f in R.HELD_OUT_FAMILIES))
     cfg = config.load("objects")["random"]
-    for name in ("test3", "test4"):
+    for name in ("test3", "test4", "test5"):
         np.testing.assert_array_equal(R.object_set(name, 2)[1],
                                       R.generate(cfg[f"{name}_seed_start"] + 1))
     for name, fn in (("test", R.test_set), ("test2", R.test2_set),
@@ -229,9 +230,9 @@ def test_object_set_names():
     for x, y in zip(R.object_set("family:bar", 2), R.family_set("bar", 2), strict=True):
         np.testing.assert_array_equal(x, y)
     for bad in ("tests", "family:blob", "family:", "bar"):
-        with pytest.raises(ValueError, match="training, test3, test4, families, "
+        with pytest.raises(ValueError, match="training, test3, test4, test5, families, "
                                              "families_validation, families2, families3, "
-                                             "family:"):
+                                             "families4, family:"):
             R.object_set(bad, 1)
     with pytest.raises(ValueError, match="few_vertex, bar, bracket, key, star_polygon"):
         R.family_set("blob")
@@ -248,8 +249,12 @@ def test_sets_may_not_reach_other_sets_seeds():
         R.test2_set(1_000_001)
     with pytest.raises(ValueError, match="'families_validation:few_vertex' set"):
         R.family_set("few_vertex", 50_001)
+    with pytest.raises(ValueError, match="'test5' set"):
+        R.object_set("test4", 1_000_001)
+    with pytest.raises(ValueError, match="'families4:few_vertex' set"):
+        R.object_set("families_validation", 5 * 20_001)
     with pytest.raises(ValueError, match="'families2:few_vertex' set"):
-        R.object_set("families_validation", 5 * 30_001)
+        R.object_set("families4", 5 * 10_001)
     with pytest.raises(ValueError, match="'families3:few_vertex' set"):
         R.object_set("families2", 5 * 10_001)
     with pytest.raises(ValueError, match="'family:bar' set"):
@@ -265,7 +270,7 @@ def test_the_families_set_takes_the_held_out_families_in_turn() -> None:
         np.testing.assert_array_equal(poly, R.family_set(family, i // k + 1)[i // k])
     assert R.family_of("test", 3) is None and R.family_of("family:bar", 3) == "bar"
     for split, offset in (("families_validation", 50_000), ("families2", 80_000),
-                          ("families3", 90_000)):
+                          ("families3", 90_000), ("families4", 70_000)):
         cfg = config.load("objects")["random"]
         np.testing.assert_array_equal(          # object 6: the second bar of the split
             R.object_set(split, 7)[6], R.generate(cfg["family_seed_start"] + 100_000

@@ -32,12 +32,12 @@ Every draw is scaled so its largest extent lies in ``random.size`` of
 
 Object sets (:func:`object_set`, names in :data:`SET_NAMES`), each from its own seed
 range in ``random:`` of ``config/objects.yaml``: ``training`` (mixed, for learning),
-``validation`` (mixed, for choosing methods and settings), ``test``, ``test2``, ``test3``
-and ``test4`` (mixed, held out), ``family:<name>`` (one held-out family, never used in
+``validation`` (mixed, for choosing methods and settings), ``test``, ``test2``, ``test3``,
+``test4`` and ``test5`` (mixed, held out), ``family:<name>`` (one held-out family, never used in
 training) and ``families`` (all held-out families, taken in turn: object i is of family
 ``HELD_OUT_FAMILIES[i % 5]``, :func:`family_of`); ``families_validation`` (for choosing
-settings), ``families2`` and ``families3`` (a second and a third family test set) are
-drawn the same way from other seeds of each family's block.
+settings), ``families2``, ``families3`` and ``families4`` (a second, third and fourth
+family test set) are drawn the same way from other seeds of each family's block.
 """
 
 from __future__ import annotations
@@ -62,10 +62,11 @@ ALL_FAMILIES: tuple[str, ...] = FAMILIES + HELD_OUT_FAMILIES
 _MIXED_SETS: dict[str, str] = {"test": "test_seed_start", "test2": "test2_seed_start",
                                "validation": "validation_seed_start",
                                "training": "training_seed_start", "test3": "test3_seed_start",
-                               "test4": "test4_seed_start"}
+                               "test4": "test4_seed_start", "test5": "test5_seed_start"}
 # Sets of all held-out families in turn -> their first seed within each family's block.
 _FAMILY_SPLITS: dict[str, int] = {"families": 0, "families_validation": 50_000,
-                                  "families2": 80_000, "families3": 90_000}
+                                  "families2": 80_000, "families3": 90_000,
+                                  "families4": 70_000}
 SET_NAMES: tuple[str, ...] = (*_MIXED_SETS, *_FAMILY_SPLITS,
                               *(f"family:{f}" for f in HELD_OUT_FAMILIES))
 _FAMILY_SEED_STRIDE = 100_000   # family k of HELD_OUT_FAMILIES: family_seed_start + k * this
@@ -155,8 +156,9 @@ def _family_split(family: str, n: int, split: str) -> list[np.ndarray]:
 
 def object_set(name: str, n: int) -> list[np.ndarray]:
     """The first ``n`` objects of the set ``name``, one of :data:`SET_NAMES`: "test",
-    "test2", "test3", "test4", "validation", "training", "families", "families_validation",
-    "families2", "families3" or "family:<held-out family>". Raises ValueError for any other name."""
+    "test2", "test3", "test4", "test5", "validation", "training", "families",
+    "families_validation", "families2", "families3", "families4" or
+    "family:<held-out family>". Raises ValueError for any other name."""
     if name == "training":
         return training_set(n)
     if name in _FAMILY_SPLITS:

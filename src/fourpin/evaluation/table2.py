@@ -31,7 +31,7 @@ learned method: VAE+PPO proposals aimed at their valleys' bottoms,
 :meth:`fourpin.learn.policy.GraspPolicy.plan`) and ``plain_policy`` (the VAE+PPO action
 alone, as in the paper). Objects come from ``--set`` (:func:`fourpin.random_objects.object_set`:
 ``test`` by default; ``validation`` and ``families_validation`` for choosing settings;
-``test2``, ``test3``, ``test4``, ``families``, ``families2``, ``families3``,
+``test2`` to ``test5``, ``families``, ``families2``, ``families3``, ``families4``,
 ``family:<name>``).
 
 Trial seeds are ``(seed, object, trial)``, so all methods see the same object poses and
@@ -398,9 +398,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--objects", type=int, default=100, help="objects of the set (1-1000, "
                                                             "default 100)")
     p.add_argument("--set", default="test",
-                   help="object set: test (default), test2, test3, test4, validation, "
+                   help="object set: test (default), test2, test3, test4, test5, validation, "
                         "training, families (the held-out families in turn), "
-                        "families_validation, families2, families3 or family:NAME "
+                        "families_validation, families2, families3, families4 or family:NAME "
                         "(fourpin.random_objects.object_set)")
     p.add_argument("--trials", type=int, default=5, help="trials per object (default 5)")
     p.add_argument("--force", type=float, default=5.0, help="disturbance force, N (default 5)")
