@@ -12,7 +12,7 @@ import functools
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -305,6 +305,7 @@ def test_gqs_any_finite_pose_finite_reward_or_value_error(k: int, params: np.nda
 
 @FAST
 @given(hnp.arrays(np.float64, st.tuples(st.integers(0, 6), st.just(2)), elements=any_float))
+@example(np.array([[0.0, 0.0], [1.0, -8.98846567e307], [-1.0, 1.0], [3.0, 1.0]]))  # hull: a line
 def test_scorer_valid_or_value_error(v: np.ndarray) -> None:
     try:
         sc = GraspScorer(v)

@@ -241,8 +241,12 @@ def span_orientations(poly: np.ndarray, spec: GripperSpec | None = None) -> np.n
 
 
 def _hull(p: np.ndarray) -> np.ndarray:
-    """Convex hull vertices (CCW) of a point set."""
+    """Convex hull vertices (CCW) of a point set; ValueError when the hull is not 2-D."""
     h = shapely.convex_hull(shapely.multipoints(p))
+    if not isinstance(h, shapely.Polygon):
+        # GEOS rounds the hull of points ~1e307 apart (a finite area) to a line
+        raise ValueError("polygon coordinates are too large: its convex hull collapses to "
+                         "a line (vertices must be in metres)")
     return np.asarray(h.exterior.coords)[:-1]
 
 
