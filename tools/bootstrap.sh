@@ -88,10 +88,18 @@ else
     set +u
     # shellcheck source=/dev/null
     . "$root/env.sh" --no-workspace
-    # the workspace's tf2_msgs stands in for ROS 2's only where there is none
-    skip=()
+    # the workspace's tf2_msgs and control_msgs stand in for ROS 2's only where there
+    # are none
+    present=()
     if (cd / && python -c 'from tf2_msgs.msg import TFMessage') 2>/dev/null; then
-      skip=(--packages-skip tf2_msgs)
+      present+=(tf2_msgs)
+    fi
+    if (cd / && python -c 'from control_msgs.action import FollowJointTrajectory') 2>/dev/null; then
+      present+=(control_msgs)
+    fi
+    skip=()
+    if [ ${#present[@]} -gt 0 ]; then
+      skip=(--packages-skip "${present[@]}")
     fi
     colcon build --symlink-install --event-handlers console_cohesion- status- "${skip[@]}" \
       --cmake-args -DBUILD_TESTING=ON -DPython3_EXECUTABLE="$venv/bin/python" \
