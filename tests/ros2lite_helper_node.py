@@ -9,7 +9,8 @@ on /ros2lite_test/evaluate by echoing the request (message = "<shape>:<number of
 points>", reward = p1 + 2 p2, pins = the first polygon points). Declares parameters of
 several types (see PARAMETERS; ``count`` is limited to 0..10, ``mode`` is read-only) and
 serves the action /ros2lite_test/execute (fourpin_msgs/action/ExecuteGrasp): two feedback
-messages (stages "plan", "close"), then success with message "<method>:<seed>".
+messages (stages "plan", "close"), then success with message "<method>:<seed>"; a goal of
+method "wait" runs until it is canceled.
 It is not a product node.
 """
 
@@ -18,7 +19,7 @@ import time
 import rclpy
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.action import ActionServer
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -60,7 +61,8 @@ class HelperNode(Node):
         self.create_service(EvaluateGrasp, "/ros2lite_test/evaluate", self._on_evaluate)
         # own group: the action's sleeps do not hold up the timer and the services
         ActionServer(self, ExecuteGrasp, "/ros2lite_test/execute", self._on_execute,
-                     callback_group=ReentrantCallbackGroup())
+                     callback_group=ReentrantCallbackGroup(),
+                     cancel_callback=lambda _goal: CancelResponse.ACCEPT)
         self.create_timer(0.05, self._tick)
 
     def _declare_parameters(self) -> None:
@@ -85,6 +87,12 @@ class HelperNode(Node):
         self._sim_clock.publish(sim)
 
     def _on_execute(self, goal_handle):
+        if goal_handle.request.method == "wait":   # until canceled (30 s at most)
+            end = time.monotonic() + 30.0
+            while not goal_handle.is_cancel_requested and time.monotonic() < end:
+                time.sleep(0.05)
+            goal_handle.canceled()
+            return ExecuteGrasp.Result(success=False, message="canceled while waiting")
         for stage in ("plan", "close"):
             goal_handle.publish_feedback(ExecuteGrasp.Feedback(stage=stage, elapsed=0.1))
             time.sleep(0.1)

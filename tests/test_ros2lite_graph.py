@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import random
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -368,6 +369,29 @@ def test_action_send_goal_with_feedback(env: dict[str, str], helper) -> None:
     bad = ros2(env, "action", "send_goal", "/ros2lite_test/execute",
                "fourpin_msgs/action/ExecuteGrasp", "{nope: 1}")
     assert bad.returncode == 1 and "Failed to populate message fields" in bad.stderr
+
+
+def test_action_send_goal_ctrl_c_cancels(env: dict[str, str], helper) -> None:
+    """Ctrl-C of ``action send_goal`` cancels the running goal and prints its outcome."""
+    proc = subprocess.Popen([sys.executable, "-m", "ros2lite", "action", "send_goal",
+                             "/ros2lite_test/execute", "fourpin_msgs/action/ExecuteGrasp",
+                             "{method: wait}"], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        lines = []
+        end = time.monotonic() + TIMEOUT
+        while not any(line.startswith("Goal accepted") for line in lines):
+            assert time.monotonic() < end and proc.poll() is None, "".join(lines)
+            lines.append(proc.stdout.readline())
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert out.startswith("Canceling goal...\nGoal canceled.\n"), out
+    assert "message: canceled while waiting" in out
+    assert out.endswith("Goal finished with status: CANCELED\n"), out
 
 
 def test_param_of_the_gqs_node(env: dict[str, str]) -> None:

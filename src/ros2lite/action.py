@@ -88,27 +88,56 @@ def _spin(node: Node, future: Future, what: str) -> Any:
 
 
 def send_goal(args: argparse.Namespace) -> int:
-    """Send a goal, wait for its result and print goal, feedback (``-f``), result, status."""
+    """Send a goal, wait for its result and print goal, feedback (``-f``), result, status.
+
+    Ctrl-C while the goal runs cancels it (as ros2cli does), then prints the result and
+    status the server ends it with (a second Ctrl-C stops waiting for them).
+    """
     cls = get_type(args.action_type, "action")
     try:
         goal = set_fields(cls.Goal(), parse_yaml(args.goal))
     except ValueError as exc:
         return fail(f"Failed to populate message fields: {exc}")
-    with cli_node() as node:
+    with cli_node(interruptible=True) as node:
         client = ActionClient(node, cls, absolute(args.action_name))
-        print("Waiting for an action server to become available...", flush=True)
-        client.wait_for_server()
-        print(f"Sending goal:\n     {to_yaml(goal)}", flush=True)
-        handle = _spin(node, client.send_goal_async(
-            goal, feedback_callback=_feedback if args.feedback else None), "sending goal")
-        if not handle.accepted:
-            print("Goal was rejected.")
-            return 0
-        print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
-        response = _spin(node, handle.get_result_async(), "getting result")
+        handle = None
+        try:
+            print("Waiting for an action server to become available...", flush=True)
+            client.wait_for_server()
+            print(f"Sending goal:\n     {to_yaml(goal)}", flush=True)
+            handle = _spin(node, client.send_goal_async(
+                goal, feedback_callback=_feedback if args.feedback else None), "sending goal")
+            if not handle.accepted:
+                print("Goal was rejected.")
+                return 0
+            print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
+            result = handle.get_result_async()
+            response = _spin(node, result, "getting result")
+        except KeyboardInterrupt:
+            if handle is None or not handle.accepted:
+                return 130
+            response = _cancel(node, handle, result)
+            if response is None:
+                return 130
     print(f"Result:\n    {to_yaml(response.result)}")
     print(f"Goal finished with status: {_STATUS.get(response.status, 'UNKNOWN')}")
     return 0
+
+
+def _cancel(node: Node, handle: Any, result: Future) -> Any:
+    """Cancel the goal of ``handle``; the goal's final response (None: interrupted again)."""
+    print("Canceling goal...", flush=True)
+    try:
+        canceling = _spin(node, handle.cancel_goal_async(), "canceling goal").goals_canceling
+        if not canceling:
+            print("Failed to cancel goal (it may have finished already)", flush=True)
+        elif bytes(canceling[0].goal_id.uuid) != bytes(handle.goal_id.uuid):
+            print("Canceled goal with incorrect UUID", flush=True)
+        else:
+            print("Goal canceled.", flush=True)
+        return _spin(node, result, "getting result")
+    except KeyboardInterrupt:
+        return None
 
 
 def add_parser(verbs: argparse._SubParsersAction) -> None:

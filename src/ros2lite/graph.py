@@ -15,6 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from ros2lite.qos import adapt_to_publishers
@@ -30,15 +31,17 @@ FIND_TIMEOUT = 10.0
 
 
 @contextmanager
-def cli_node(use_sim_time: bool = False) -> Iterator[Node]:
+def cli_node(use_sim_time: bool = False, interruptible: bool = False) -> Iterator[Node]:
     """A hidden node (``_ros2lite_<pid>``) for one command; rclpy is shut down after.
 
     With ``use_sim_time`` its clock (``node.get_clock()``, its timers) follows /clock;
     it is spun until the first /clock message (FIND_TIMEOUT s at most: discovering the
     clock's publisher alone took > 3 s under load), as ros2cli's node is spun before the
-    verb runs; without one the clock stays at 0, said on stderr.
+    verb runs; without one the clock stays at 0, said on stderr. ``interruptible``: rclpy
+    installs no signal handlers, so Ctrl-C raises KeyboardInterrupt with the context still
+    up (the verb can still talk, e.g. cancel its goal).
     """
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO if interruptible else None)
     node = rclpy.create_node(
         f"_ros2lite_{os.getpid()}", start_parameter_services=False, enable_rosout=False,
         parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)],
