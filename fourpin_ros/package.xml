@@ -3,7 +3,7 @@
 <package format="3">
   <name>fourpin_ros</name>
   <version>0.1.0</version>
-  <description>rclpy helpers shared by the fourpin nodes: message conversions, the node main loop, node processes and a spinning client graph.</description>
+  <description>rclpy helpers shared by the fourpin nodes: message conversions, the in-hand camera input (camera_info + tf_static, rectified to the canonical view), the node main loop, node processes and a spinning client graph.</description>
   <maintainer email="fourpin@example.com">fourpin developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>fourpin_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
