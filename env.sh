@@ -26,10 +26,25 @@ if [ -z "${ROS_DISTRO:-}" ] && [ -n "${VIRTUAL_ENV:-}" ]; then
     *) export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}" ;;
   esac
 fi
-# Discovery never leaves this machine; pick your own ROS_DOMAIN_ID to stay apart from
-# other runs on it.
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# DDS never leaves this machine; pick your own ROS_DOMAIN_ID to stay apart from other runs
+# on it. FOURPIN_DDS=loopback (default): discovery on loopback, and Fast DDS's profile
+# config/fastdds_loopback.xml binds its sockets to 127.0.0.1 and drops a dead node from the
+# graph within ~1.5 s (DDS default: 20 s); a FASTRTPS_DEFAULT_PROFILES_FILE of your own
+# is kept. FOURPIN_DDS=network (a cell across hosts): ROS 2's defaults, subnet-wide.
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
+_fp_dds="$_fp_root/config/fastdds_loopback.xml"
+case "${FOURPIN_DDS:-loopback}" in
+  network)
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+    if [ "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" = "$_fp_dds" ]; then
+      unset FASTRTPS_DEFAULT_PROFILES_FILE
+    fi ;;
+  *)
+    [ "${FOURPIN_DDS:-loopback}" = loopback ] ||
+      echo "env.sh: FOURPIN_DDS is loopback or network, not '$FOURPIN_DDS': loopback" >&2
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_fp_dds}" ;;
+esac
 export FOURPIN_ROOT="$_fp_root"
 if [ "${1:-}" != "--no-workspace" ]; then
   if [ -n "${ZSH_VERSION:-}" ] && [ -f "$_fp_root/install/local_setup.zsh" ]; then
@@ -40,4 +55,4 @@ if [ "${1:-}" != "--no-workspace" ]; then
     . "$_fp_root/install/local_setup.bash"
   fi
 fi
-unset _fp_root
+unset _fp_root _fp_dds

@@ -13,6 +13,8 @@ machine), except ``planner.median_wall_s``.
   up to 0.2 mm / 0.5 deg: mostly the off-contour branch) and ``all_on_contour``
   (settled grasps and refined valleys with all four pins on the contour: closure test
   and q* look-up); ``settle_per_s`` (steepest descent + exact refinement);
+- ``polygon_check_ms``: ``as_polygon`` on polygons of ``max_vertices`` vertices (convex,
+  wavy, self-intersecting, collinear runs) and its refusal of ten times as many (medians);
 - ``planner``: ``plan`` time per object (s; median, mean, max, including the
   scorer's construction) over the 8 paper shapes and ``--objects`` held-out random
   objects, with the number that got a form-closure grasp.
@@ -31,6 +33,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from fourpin import polygon as P
 from fourpin import random_objects, shapes
 from fourpin.gqs import GraspScorer
 from fourpin.gripper import default_spec
@@ -58,6 +61,32 @@ def bench_region(objects: list[np.ndarray]) -> dict[str, float]:
     return {"silhouette_ms": 1e3 * float(np.median(sil_t)),
             "region_ms": 1e3 * float(np.median(reg_t)),
             "valleys_ms": 1e3 * float(np.median(val_t))}
+
+
+def bench_polygon(reps: int = 5) -> dict[str, float]:
+    """Median ``as_polygon`` time (ms) of worst-case polygons (module docstring)."""
+    n = P.max_vertices()
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    circle = 0.03 * np.c_[np.cos(t), np.sin(t)]             # every vertex on the hull
+    wavy = circle * (1.0 + 0.13 * np.sin(40 * t))[:, None]
+    crossed = wavy.copy()
+    crossed[[10, n // 2]] = crossed[[n // 2, 10]]
+    s = np.linspace(0.0, 0.02, n // 4, endpoint=False)[:, None]
+    square = np.vstack([np.c_[s, 0 * s], np.c_[0 * s + 0.02, s], np.c_[0.02 - s, 0 * s + 0.02],
+                        np.c_[0 * s, 0.02 - s]])            # 4 corners, the rest collinear
+    t10 = np.linspace(0.0, 2.0 * np.pi, 10 * n, endpoint=False)
+    polys = {"convex": circle, "wavy": wavy, "self_intersecting": crossed,
+             "collinear": square, "refuse_10x": 0.03 * np.c_[np.cos(t10), np.sin(t10)]}
+
+    def check(poly: np.ndarray) -> None:
+        try:
+            P.as_polygon(poly)
+        except ValueError:
+            pass
+    out: dict[str, float] = {"max_vertices": n}
+    for name, poly in polys.items():
+        out[name] = 1e3 * float(np.median([_timed(check, poly)[0] for _ in range(reps)]))
+    return out
 
 
 def bench_gqs(poly: np.ndarray, n: int, seed: int = 0) -> dict[str, float]:
@@ -132,6 +161,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     objects = [shapes.get(n) for n in shapes.NAMES] + random_objects.test_set()[:args.objects]
     out = bench_region(objects)
+    out["polygon_check_ms"] = bench_polygon()
     out["gqs_evals_per_s"] = {name: bench_gqs(shapes.get(name), args.evals)
                               for name in ("H", "gear")}
     out["planner"] = bench_planner(objects)

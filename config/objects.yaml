@@ -35,3 +35,13 @@ random:
   size: [0.035, 0.070]   # m, range of the largest extent (hull diameter)
   max_vertices: 64       # GQS cost grows with the edge count
   min_feature: 0.006     # m (the pin diameter): thinner parts and narrower notches are removed
+# Bounds on every cross-section that fourpin.polygon.as_polygon accepts (files, ROS
+# requests, the camera's contour). The vertex count is refused first, in O(1): the
+# validity checks and the planner grow with N (a 512-vertex polygon validates in ~10 ms
+# and plans in ~0.15 s; 5000 vertices stalled a node for 20-40 s). The camera's contour
+# keeps at most 64 vertices and random objects 64 (random.max_vertices).
+limits:
+  max_vertices: 512
+  # the narrowest width must span this many camera pixels at view_distance
+  # (config/camera.yaml: 3 px = 1.5 mm at 256 px); thinner, the camera sees a line
+  min_width_px: 3

@@ -77,6 +77,11 @@ def test_validate_accepts_ranges_and_names_the_bad_parameter():
         GripperParams(float("nan"), lo[1], lo[2], lo[3]).validate()
 
 
+def test_validate_prints_huge_values_briefly():
+    with pytest.raises(ValueError, match=r"p1=1e\+308 m is outside \[0.01, 0.08\] m$"):
+        GripperParams(1e308, 0.02, 0.05, 0.0).validate()
+
+
 def test_spec_from_config_is_consistent():
     spec = GripperSpec.from_config()
     assert spec == SPEC

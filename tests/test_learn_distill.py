@@ -14,9 +14,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from fourpin import config
 from fourpin.learn.action import ActionMap
 from fourpin.learn.dataset import resolve
-from fourpin.learn.distill import Targets, actor_mean, distill, fit_actor, sha256
+from fourpin.learn.distill import Targets, actor_mean, distill, fit_actor
 from fourpin.learn.observation import support_function
 from fourpin.learn.policy import GraspPolicy
+from fourpin.provenance import file_sha256 as sha256
 from fourpin.random_objects import training_set
 
 
@@ -111,7 +112,8 @@ def test_distill_command_writes_a_loadable_policy_and_its_log(tmp_path, capsys) 
     assert log["views"] == printed["views"] == 60 and 0 < log["local_targets"] <= 60
     assert log["policy_in_sha256"] == sha256(src) != log["policy_out_sha256"] == sha256(out)
     assert log["history"][-1]["train_loss"] < 0.5 * log["history"][1]["train_loss"]
-    assert (tmp_path / "policy.json").read_text() == src.with_suffix(".json").read_text()
+    side = json.loads((tmp_path / "policy.json").read_text())   # the source's, re-hashed
+    assert side == json.loads(src.with_suffix(".json").read_text()) | {"sha256": sha256(out)}
     inline = distill(cfg, src, tmp_path / "one" / "policy.zip", objects=60, progress=False)
     assert inline["history"][1:] == log["history"][1:]  # the zip's own bytes carry a time
     before, after = GraspPolicy.load(src, cfg), GraspPolicy.load(out, cfg)

@@ -54,6 +54,21 @@ def test_save_load_round_trip(tmp_path) -> None:
     assert extra == {"note": 1.5}
 
 
+def test_training_resumes_from_its_checkpoint(tmp_path) -> None:
+    """The per-epoch checkpoint (weights, optimizer, history) loads with weights_only=True
+    (no unpickled code), and a rerun with more epochs continues from it."""
+    c = copy.deepcopy(config.load("learn"))
+    c["dataset"].update(path=str(tmp_path / "d.npy"), n_images=8, n_objects=2, image_size=16)
+    c["vae"].update(path=str(tmp_path / "vae.pt"), run_dir=str(tmp_path / "run"), epochs=1,
+                    image_size=16, latent_dim=4, base_channels=4, max_channels=8, batch_size=4)
+    dataset.generate(c, progress=False)
+    first = vae.train(c, progress=False)
+    c["vae"]["epochs"] = 2
+    second = vae.train(c, progress=False)
+    assert [h["epoch"] for h in second["history"]] == [1, 2]
+    assert second["history"][0] == first["history"][0]
+
+
 def test_dataset_layout_and_object_position(tmp_path) -> None:
     c = copy.deepcopy(config.load("learn"))
     c["dataset"].update(path=str(tmp_path / "d.npy"), n_images=6, n_objects=3, image_size=64,

@@ -44,7 +44,7 @@ def test_dedupe_repeated_closing_and_collinear():
     ([[0, 0], [0.03, 0], [0.03, 0.03], [0.02, -0.01], [0.01, 0.03], [0, 0.03]],
      "self-intersection between edges"),
     ([[0, 0], [0.01, 0], [0.01, 0.01], [0.01, 0.005], [0.01, 0.02], [0, 0.02]], "spike"),
-    ([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], "minimum width 0.2000 m exceeds"),
+    ([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], "minimum width 0.2 m exceeds"),
     # a 200 mm x 50 mm bar: narrow enough, too long for the pins' reach in any orientation
     ([[0, 0], [0.2, 0], [0.2, 0.05], [0, 0.05]], "grasp window"),
     ([[0, 0], [50, 0], [50, 50], [0, 50]], "in metres"),  # millimetres by mistake
@@ -172,3 +172,36 @@ def test_centered_puts_centroid_at_origin():
     tri = P.as_polygon([[0, 0], [0.03, 0], [0, 0.03]])
     np.testing.assert_allclose(P.centroid(P.centered(tri)), 0.0, atol=1e-15)
     np.testing.assert_allclose(P.centroid(tri), [0.01, 0.01])
+
+
+def test_too_many_vertices_refused_before_any_check():
+    # a 10 kHz-sampled circle: valid but for its count (as_polygon took 16.6 s on 5,000)
+    n = 5000
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    with pytest.raises(ValueError, match=f"5000 vertices, more than max_vertices = "
+                                         f"{P.max_vertices()}"):
+        P.as_polygon(0.03 * np.c_[np.cos(t), np.sin(t)])
+    with pytest.raises(ValueError, match="max_vertices"):  # a list, refused by its len
+        P.as_polygon([[0.0, 0.0]] * n)
+    limit = P.max_vertices()
+    t = np.linspace(0.0, 2.0 * np.pi, limit, endpoint=False)
+    assert len(P.as_polygon(0.03 * np.c_[np.cos(t), np.sin(t)])) == limit
+
+
+def test_too_small_refused_naming_size_and_minimum():
+    width, extent = P.min_size()
+    assert 1e-3 < width < extent == pytest.approx(0.010 - 2 * 0.003)
+    mm = 1e-3 * np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    with pytest.raises(ValueError, match=rf"too small: its minimum width 0.001 m is below "
+                                         rf"{width:.3g} m"):
+        P.as_polygon(mm)
+    # wide enough for the camera, shorter than the gap between a palm's two pins
+    with pytest.raises(ValueError, match=rf"largest extent 0.00361 m is below .* = {extent:.3g}"):
+        P.as_polygon([[0, 0], [0.003, 0], [0.003, 0.002], [0, 0.002]])
+    assert len(P.as_polygon(mm, check_span=False)) == 4
+
+
+def test_huge_values_printed_briefly():
+    with pytest.raises(ValueError) as e:
+        P.as_polygon([[0, 0], [1e150, 0], [1e150, 1e150], [0, 1e150]])
+    assert "1e+150 m" in str(e.value) and len(str(e.value)) < 200

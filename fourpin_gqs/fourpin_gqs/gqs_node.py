@@ -4,12 +4,20 @@ gqs_node: grasp quality (/gqs) and synthetic planning (/plan_grasp) services.
 A thin ROS wrapper around ``fourpin.gqs.GraspScorer`` and ``fourpin.planner.plan``. The
 object of a request is a named shape, a polygon, or the cross-section recovered from the
 latest ``/camera/image_raw``; scorers and plans are cached per polygon so that a repeated
-query is a lookup. Invalid requests answer ``success: false`` with the reason.
+query is a lookup. Invalid requests answer ``success: false`` with the reason, checked
+before any work (a polygon's vertex count first: ``limits`` of config/objects.yaml).
+
+Threads: a multi-threaded executor runs /plan_grasp in a reentrant callback group, so a
+plan (~0.4 s for a 512-vertex polygon) never holds up /gqs, the camera or the refusal of
+another client's bad request. Plans run one at a time (more would only share the GIL and
+the cores, and slow every other callback) and build their own scorers; /gqs runs one
+request at a time (its scorers' caches are not thread-safe).
 """
 
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -26,6 +34,8 @@ from fourpin_ros.conversions import (
 )
 from fourpin_ros.node import declare_parameters, run_node, serve
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -34,34 +44,42 @@ from fourpin import polygon as fp_polygon
 from fourpin import shapes
 from fourpin.gqs import GraspScorer
 from fourpin.gripper import GripperParams
-from fourpin.planner import plan
+from fourpin.planner import PlannedGrasp, plan
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
+# Executor threads: /gqs, the camera and THREADS - 2 /plan_grasp requests (one planning,
+# the others checked and waiting for it); a thread waiting costs nothing
+THREADS = 16
+
 
 class LruCache:
-    """A small least-recently-used mapping from keys to lazily built values."""
+    """A small thread-safe least-recently-used mapping from keys to lazily built values."""
 
     def __init__(self, size: int) -> None:
         """Keep at most ``size`` entries."""
         self.size = size
         self._items: OrderedDict[str, Any] = OrderedDict()
+        self._lock = threading.Lock()
 
     def get(self, key: str, build: Callable[[], Any]) -> Any:
         """Return the value of ``key``, building (and caching) it on a miss."""
-        if key in self._items:
-            self._items.move_to_end(key)
-            return self._items[key]
-        value = build()
-        self._items[key] = value
-        while len(self._items) > self.size:
-            self._items.popitem(last=False)
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        value = build()  # unlocked: a slow build must not hold up the other threads
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
         return value
 
     def __len__(self) -> int:
         """Return the number of cached entries."""
-        return len(self._items)
+        with self._lock:
+            return len(self._items)
 
 
 class GqsNode(Node):
@@ -81,10 +99,13 @@ class GqsNode(Node):
         self._camera = CameraModel.from_config()
         self._image: Image | None = None
         self._camera_poly: tuple[bytes, np.ndarray] | None = None
+        self._planning = threading.Lock()
         self.create_subscription(Image, 'camera/image_raw', self._on_image,
                                  qos_profile_sensor_data)
-        self.create_service(EvaluateGrasp, 'gqs', self._on_gqs)
-        self.create_service(PlanGrasp, 'plan_grasp', self._on_plan)
+        self.create_service(EvaluateGrasp, 'gqs', self._on_gqs,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(PlanGrasp, 'plan_grasp', self._on_plan,
+                            callback_group=ReentrantCallbackGroup())
         self.get_logger().info('serving /gqs and /plan_grasp')
 
     def _on_image(self, msg: Image) -> None:
@@ -103,6 +124,7 @@ class GqsNode(Node):
         elif use_camera:
             poly = self._camera_polygon()
         else:
+            fp_polygon.check_vertex_count(len(poly_msg.points))  # O(1), before converting
             poly = fp_polygon.as_polygon(msg_to_polygon(poly_msg))
         return polygon_key(poly), poly
 
@@ -117,14 +139,18 @@ class GqsNode(Node):
         return self._camera_poly[1]
 
     def _scorer(self, key: str, poly: np.ndarray) -> GraspScorer:
-        return self._scorers.get(key, lambda: GraspScorer(poly))
+        return self._scorers.get(key, lambda: GraspScorer(poly, validated=True))
+
+    def _plan(self, poly: np.ndarray) -> PlannedGrasp | None:
+        with self._planning:    # its own scorer: /gqs's may be in use on the /gqs thread
+            return plan(poly, GraspScorer(poly, validated=True))
 
     def _on_gqs(self, req: EvaluateGrasp.Request,
                 res: EvaluateGrasp.Response) -> EvaluateGrasp.Response:
         def work() -> str:
             if not all_finite(req.x, req.y, req.gamma):
-                raise ValueError(f'object pose is not finite: x={req.x} y={req.y} '
-                                 f'gamma={req.gamma}')
+                raise ValueError(f'object pose is not finite: x={req.x:.4g} y={req.y:.4g} '
+                                 f'gamma={req.gamma:.4g}')
             params = GripperParams(req.p1, req.p2, req.q, req.r).validate()
             key, poly = self._object(req.shape, req.polygon, req.use_camera)
             ev = self._scorer(key, poly).evaluate(params, (req.x, req.y, req.gamma))
@@ -140,7 +166,7 @@ class GqsNode(Node):
         def work() -> str:
             key, poly = self._object(req.shape, req.polygon, req.use_camera)
             t0 = time.perf_counter()
-            best = self._plans.get(key, lambda: plan(poly, self._scorer(key, poly)))
+            best = self._plans.get(key, lambda: self._plan(poly))
             if best is None:
                 raise ValueError('no form-closure grasp exists within the gripper ranges')
             res.grasp = grasp_to_msg(best)
@@ -150,7 +176,7 @@ class GqsNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run gqs_node until Ctrl-C or shutdown."""
-    run_node(GqsNode, 'gqs_node', args)
+    run_node(GqsNode, 'gqs_node', args, lambda: MultiThreadedExecutor(num_threads=THREADS))
 
 
 if __name__ == '__main__':

@@ -7,6 +7,7 @@ every wait is bounded and the node is always stopped.
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
@@ -160,3 +161,37 @@ def test_plan_is_cached_and_repeatable(graph, planned):
     assert again.success
     assert (again.grasp.p1, again.grasp.q, again.grasp.gamma) == \
         (planned.p1, planned.q, planned.gamma)
+
+
+def _wavy(n, lobes):
+    """Return an ``n``-vertex cross-section (m): a 30 mm circle with ``lobes`` 4 mm lobes."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    r = 0.03 + 0.004 * np.sin(lobes * t)
+    return np.c_[r * np.cos(t), r * np.sin(t)]
+
+
+def test_huge_polygon_refused_while_another_client_plans(graph, planned):
+    """
+    A 5000-vertex polygon is refused at once by both services while plans still run.
+
+    Another client's four valid 512-vertex plans (~0.4 s each) are in flight meanwhile;
+    the refusals and a valid /gqs come back before they are all done, and they succeed.
+    """
+    other = graph.node.create_client(PlanGrasp, '/plan_grasp')
+    assert other.wait_for_service(timeout_sec=30.0)
+    busy = [other.call_async(PlanGrasp.Request(polygon=polygon_to_msg(_wavy(512, k))))
+            for k in (40, 41, 43, 47)]
+    huge = polygon_to_msg(_wavy(5000, 7))
+    t0 = time.monotonic()
+    refused = [graph.call(PlanGrasp, '/plan_grasp', PlanGrasp.Request(polygon=huge)),
+               evaluate(graph, planned, polygon=huge)]
+    ok = evaluate(graph, planned, shape='H')
+    served = time.monotonic() - t0
+    still_planning = not all(f.done() for f in busy)
+    for res in refused:
+        assert not res.success
+        assert '5000 vertices' in res.message and 'max_vertices = 512' in res.message
+    assert ok.success, ok.message
+    assert still_planning, f'the refusals waited for the plans ({served:.2f} s)'
+    assert graph.spin_until(lambda: all(f.done() for f in busy), 60.0)
+    assert all(f.result().success for f in busy), [f.result().message for f in busy]

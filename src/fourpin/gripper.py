@@ -66,8 +66,8 @@ class GripperParams:
             if not np.isfinite(value):
                 raise ValueError(f"gripper parameter {name} is not finite: {value}")
             if not lo - 1e-9 <= value <= hi + 1e-9:
-                raise ValueError(f"gripper parameter {name}={value:.4f} m is outside "
-                                 f"[{lo:.4f}, {hi:.4f}] m")
+                raise ValueError(f"gripper parameter {name}={value:.4g} m is outside "
+                                 f"[{lo:.4g}, {hi:.4g}] m")
         return self
 
 

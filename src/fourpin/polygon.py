@@ -12,6 +12,11 @@ along the palms (along x_G) is at most ``p_max + |r|_max`` (the farthest the out
 can reach, ``+-(p_max + |r|_max) / 2`` from the centre). With the default
 ``config/gripper.yaml`` the window is 0.120 m x 0.094 m.
 
+Bounds (``limits`` of ``config/objects.yaml``): at most ``max_vertices`` vertices, refused
+before any other check so that a huge input costs nothing; and a size floor
+(:func:`min_size`): a minimum width of ``min_width_px`` camera pixels at the view distance
+and a largest extent of ``p_min - 2 * pin_radius``.
+
 The distance queries (:func:`signed_distance`, :func:`nearest_boundary`) are vectorised
 over M points x N edges; they sit on the GQS hot path.
 """
@@ -25,6 +30,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from fourpin import config
 from fourpin.gripper import GripperSpec, default_spec
 
 # Vertices closer than this are one vertex (m); a vertex within this distance of the chord
@@ -42,11 +48,19 @@ def as_polygon(vertices: Any, *, check_span: bool = True,
 
     Repeated vertices (also a closing copy of the first), and vertices lying on the
     straight line between their neighbours, are removed. Raises ValueError, saying what
-    is wrong and where (input vertex indices), for: a wrong shape, NaN/inf, fewer than 3
-    distinct non-collinear vertices, a spike (an edge doubling back on the previous one),
-    a self-intersection, zero area, or (``check_span``) an object larger than the
-    gripper can span (module docstring; ranges from ``spec`` or ``config/gripper.yaml``).
+    is wrong and where (input vertex indices), for: more than ``max_vertices`` of
+    ``config/objects.yaml`` (checked first, in O(1): :func:`check_vertex_count`), a wrong
+    shape, NaN/inf, fewer than 3 distinct non-collinear vertices, a spike (an edge
+    doubling back on the previous one), a self-intersection, zero area, or
+    (``check_span``) an object larger than the gripper can span or smaller than the
+    camera and the pins can resolve (module docstring, :func:`check_size`; ranges from
+    ``spec`` or ``config/gripper.yaml``).
     """
+    try:
+        count = len(vertices)
+    except TypeError:  # a scalar: the shape check below names it
+        count = 0
+    check_vertex_count(count)
     v = np.asarray(vertices, dtype=float)
     if v.ndim != 2 or v.shape[1] != 2:
         raise ValueError(f"polygon vertices must have shape (N, 2), got {v.shape}")
@@ -71,8 +85,57 @@ def as_polygon(vertices: Any, *, check_span: bool = True,
     if a < 0:
         v = v[::-1].copy()
     if check_span:
-        _check_span(v, spec or default_spec())
+        spec = spec or default_spec()
+        check_size(v, spec)
+        _check_span(v, spec)
     return v
+
+
+def max_vertices() -> int:
+    """The most vertices a cross-section may have (``limits`` of config/objects.yaml)."""
+    return int(config.load("objects")["limits"]["max_vertices"])
+
+
+def check_vertex_count(count: int) -> None:
+    """Raise ValueError when ``count`` vertices exceed :func:`max_vertices`.
+
+    O(1): call it on a request's vertex count before converting or checking the vertices.
+    """
+    limit = max_vertices()
+    if count > limit:
+        raise ValueError(f"polygon has {count} vertices, more than max_vertices = {limit} "
+                         "(limits of config/objects.yaml): simplify it first")
+
+
+def min_size(spec: GripperSpec | None = None) -> tuple[float, float]:
+    """(narrowest width, largest extent) in m that an accepted object must reach.
+
+    Width: ``limits.min_width_px`` camera pixels on the object-top plane at the view
+    distance (config/camera.yaml; thinner, the camera sees a line a pixel or two wide).
+    Extent: ``p_min - 2 pin_radius``, the gap between a palm's two pins at their closest;
+    both must touch the object for form closure.
+    """
+    from fourpin.vision.camera import CameraModel  # not at import: cv2 only when checked
+
+    spec = spec or default_spec()
+    px = float(config.load("objects")["limits"]["min_width_px"])
+    p_min = min(spec.ranges["p1"][0], spec.ranges["p2"][0])
+    return px * CameraModel.from_config().metres_per_pixel, p_min - 2.0 * spec.pin_radius
+
+
+def check_size(poly: np.ndarray, spec: GripperSpec | None = None) -> None:
+    """Raise ValueError when the polygon is below :func:`min_size`, naming size and minimum."""
+    width, extent = min_size(spec)
+    w = min_width(poly)
+    if w < width:
+        raise ValueError(f"polygon is too small: its minimum width {w:.3g} m is below "
+                         f"{width:.3g} m, what the camera resolves (limits.min_width_px of "
+                         "config/objects.yaml)")
+    d = diameter(poly)
+    if d < extent:
+        raise ValueError(f"polygon is too small: its largest extent {d:.3g} m is below "
+                         f"p_min - 2*pin_radius = {extent:.3g} m (a palm's two pins must "
+                         "both touch it)")
 
 
 def from_json(obj_or_path: dict | str | Path, **kwargs: Any) -> np.ndarray:
@@ -209,10 +272,19 @@ def signed_distance(poly: np.ndarray, points: np.ndarray) -> np.ndarray:
 def min_width(poly: np.ndarray) -> float:
     """Minimum width (m) over all directions: the least distance between parallel supports."""
     hull = _hull(np.asarray(poly, dtype=float))
-    e = np.roll(hull, -1, axis=0) - hull
-    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
-    proj = hull @ n.T                                                # (H, E)
-    return float((proj.max(axis=0) - proj.min(axis=0)).min())
+    return float(_widths(hull, _edge_normals(hull)).min())  # attained flush with an edge
+
+
+def diameter(poly: np.ndarray) -> float:
+    """Largest distance (m) between two points of the polygon (rotating calipers)."""
+    hull = _hull(np.asarray(poly, dtype=float))
+    # between consecutive normals of either side the antipodal vertex pair is fixed, and
+    # the farthest pair is an antipodal one
+    normals = _edge_normals(hull)
+    n = np.sort(np.mod(np.concatenate([normals, normals + np.pi]), 2.0 * np.pi))
+    mid = (n + np.append(n[1:], n[0] + 2 * np.pi)) / 2
+    far = hull[_support(hull, mid)] - hull[_support(hull, mid + np.pi)]
+    return float(np.sqrt((far * far).sum(axis=1)).max())
 
 
 def grasp_window(spec: GripperSpec | None = None) -> tuple[float, float]:
@@ -232,11 +304,11 @@ def span_orientations(poly: np.ndarray, spec: GripperSpec | None = None) -> np.n
     e = np.roll(hull, -1, axis=0) - hull
     edge_angles = np.mod(-np.arctan2(e[:, 1], e[:, 0]), np.pi)       # edge -> along x_G
     gam = np.concatenate([_SPAN_ANGLES, edge_angles, np.mod(edge_angles + np.pi / 2, np.pi)])
-    pts = transform(hull, 0.0, 0.0, gam[:, None])                    # (A, H, 2)
-    ext = pts.max(axis=1) - pts.min(axis=1)                          # (A, 2)
+    # turned by gamma (as transform), x_G is the direction -gamma and y_G pi/2 - gamma
+    ext_x, ext_y = _widths(hull, -gam), _widths(hull, np.pi / 2 - gam)
     length, width = grasp_window(spec)
     tol = 1e-9
-    ok = (ext[:, 0] <= length + tol) & (ext[:, 1] <= width + tol)
+    ok = (ext_x <= length + tol) & (ext_y <= width + tol)
     return np.unique(gam[ok])
 
 
@@ -247,7 +319,31 @@ def _hull(p: np.ndarray) -> np.ndarray:
         # GEOS rounds the hull of points ~1e307 apart (a finite area) to a line
         raise ValueError("polygon coordinates are too large: its convex hull collapses to "
                          "a line (vertices must be in metres)")
-    return np.asarray(h.exterior.coords)[:-1]
+    return np.asarray(h.exterior.coords)[-2::-1]    # GEOS gives it clockwise
+
+
+def _edge_normals(hull: np.ndarray) -> np.ndarray:
+    """Outward normal angle (rad, in [0, 2 pi)) of each edge k (vertex k -> k + 1) of a
+    CCW convex hull; they increase around it."""
+    e = np.roll(hull, -1, axis=0) - hull
+    return np.mod(np.arctan2(e[:, 1], e[:, 0]) - np.pi / 2, 2.0 * np.pi)
+
+
+def _support(hull: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Index of the vertex of a CCW convex hull farthest along each direction (rad).
+
+    O((H + A) log H): the vertex between the two edges whose normals bracket the angle.
+    """
+    n = _edge_normals(hull)
+    order = np.argsort(n)
+    j = np.searchsorted(n[order], np.mod(angles, 2.0 * np.pi))
+    return (order[j - 1] + 1) % len(hull)           # j = 0: after the largest normal
+
+
+def _widths(hull: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Extent (m) of a CCW convex hull along each direction (rad): between its supports."""
+    d = hull[_support(hull, angles)] - hull[_support(hull, angles + np.pi)]
+    return d[:, 0] * np.cos(angles) + d[:, 1] * np.sin(angles)
 
 
 def _check_span(v: np.ndarray, spec: GripperSpec) -> None:
@@ -257,10 +353,10 @@ def _check_span(v: np.ndarray, spec: GripperSpec) -> None:
     length, width = grasp_window(spec)
     w = min_width(v)
     if w > width:
-        why = (f"its minimum width {w:.4f} m exceeds q_max - 2*pin_radius = {width:.4f} m")
+        why = (f"its minimum width {w:.4g} m exceeds q_max - 2*pin_radius = {width:.4g} m")
     else:
-        why = (f"no orientation fits the gripper's grasp window {length:.4f} m (along the "
-               f"palms, p_max + |r|_max) x {width:.4f} m (across, q_max - 2*pin_radius)")
+        why = (f"no orientation fits the gripper's grasp window {length:.4g} m (along the "
+               f"palms, p_max + |r|_max) x {width:.4g} m (across, q_max - 2*pin_radius)")
     raise ValueError(f"polygon is larger than the gripper can span: {why} "
                      "(vertices must be in metres)")
 
@@ -291,8 +387,13 @@ def _dedupe(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                              "on itself there (self-overlapping edges)")
         if not on_line.any():
             break
-        # Drop one vertex of each run of collinear ones per pass so chords stay valid.
-        drop = on_line & ~np.roll(on_line, 1)
+        # Drop every other vertex of each run of collinear ones per pass: the neighbours of
+        # a dropped one stay, so the chord it was tested on is an edge now (log2 passes).
+        start = int(np.argmin(on_line))                 # a corner, where the runs restart
+        ol = np.roll(on_line, -start)
+        k = np.arange(len(ol))
+        first = np.maximum.accumulate(np.where(ol & ~np.roll(ol, 1), k, 0))
+        drop = np.roll(ol & ((k - first) % 2 == 0), start)
         v, idx = v[~drop], idx[~drop]
     return v, idx
 
@@ -302,29 +403,14 @@ def _check_simple(v: np.ndarray, idx: np.ndarray) -> None:
     if shapely.LinearRing(v).is_simple:
         return
     n = len(v)
-    a, b = v, np.roll(v, -1, axis=0)
-    scale = float(np.abs(v).max()) or 1.0
-    eps = 1e-12 * scale * scale
-
-    def orient(p, q, r):
-        o = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - \
-            (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-        return np.where(np.abs(o) <= eps, 0.0, np.sign(o))
-
-    for i in range(n):  # rows of the edge-pair table; stops at the first offending pair
-        j = np.arange(i + 2, n if i > 0 else n - 1)
-        if j.size == 0:
-            continue
-        ai, bi, aj, bj = a[i], b[i], a[j], b[j]
-        o1, o2 = orient(ai, bi, aj), orient(ai, bi, bj)
-        o3, o4 = orient(aj, bj, ai), orient(aj, bj, bi)
-        lo_i, hi_i = np.minimum(ai, bi), np.maximum(ai, bi)
-        box = np.all((np.minimum(aj, bj) <= hi_i + 1e-12) & (np.maximum(aj, bj) >= lo_i - 1e-12),
-                     axis=1)
-        hit = (o1 * o2 <= 0) & (o3 * o4 <= 0) & box
-        if hit.any():
-            k = j[np.flatnonzero(hit)[0]]
-            raise ValueError(
-                f"polygon is not simple: self-intersection between edges {i} and {k} "
-                f"(input vertices {idx[i]}-{idx[(i + 1) % n]} and {idx[k]}-{idx[(k + 1) % n]})")
-    raise ValueError("polygon is not simple (self-intersection)")
+    edges = shapely.linestrings(np.stack([v, np.roll(v, -1, axis=0)], axis=1))
+    i, k = shapely.STRtree(edges).query(edges, predicate="intersects")   # GEOS, exact
+    # adjacent edges share a vertex; edge 0 and edge n-1 are adjacent too
+    hit = (k - i >= 2) & ~((i == 0) & (k == n - 1))
+    if not hit.any():
+        raise ValueError("polygon is not simple (self-intersection)")
+    first = np.lexsort((k[hit], i[hit]))[0]                 # the first pair in edge order
+    i, k = int(i[hit][first]), int(k[hit][first])
+    raise ValueError(
+        f"polygon is not simple: self-intersection between edges {i} and {k} "
+        f"(input vertices {idx[i]}-{idx[(i + 1) % n]} and {idx[k]}-{idx[(k + 1) % n]})")

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from fourpin import provenance
 from fourpin.methods import METHODS
 from fourpin.sequence import STAGES, Trial
 
@@ -81,10 +82,12 @@ def write_gif(frames: list[np.ndarray], path: Path, fps: float) -> int:
 
 def animate(obj: str, out: Path, method: str = "planner", seed: int = 0, trial: int = 0,
             fps: float = 10.0, size: tuple[int, int] = (320, 240), force: float = 5.0,
-            policy_path: str | None = None, progress: bool = True) -> Animation:
+            policy_path: str | None = None, progress: bool = True,
+            allow_untrusted: bool = False) -> Animation:
     """Run trial ``trial`` of object ``obj`` (:func:`resolve_object`) with ``method`` and
     ``force`` N, filmed at ``fps`` per simulated second in ``size`` (width, height) px
-    frames, and write the GIF to ``out`` (module docstring)."""
+    frames, and write the GIF to ``out`` (module docstring). ``allow_untrusted``: as
+    :meth:`~fourpin.learn.policy.GraspPolicy.load`."""
     from tqdm import tqdm
 
     from fourpin.evaluation.table2 import Runner
@@ -95,7 +98,7 @@ def animate(obj: str, out: Path, method: str = "planner", seed: int = 0, trial: 
     if not all(1 <= s <= MAX_SIDE for s in size):
         raise ValueError(f"frame size must be 1..{MAX_SIDE} px a side, got {size}")
     index, poly = resolve_object(obj)
-    runner = Runner(method, policy_path)
+    runner = Runner(method, policy_path, allow_untrusted=allow_untrusted)
     bar = tqdm(total=len(STAGES), desc=f"animate {obj}", unit="stage", disable=not progress)
 
     def staged(name: str) -> None:
@@ -124,7 +127,8 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def _cmd_animate(args: argparse.Namespace) -> int:
     a = animate(args.object, Path(args.out), args.method, args.seed, args.trial, args.fps,
-                parse_size(args.size), args.force, args.policy, not args.no_progress)
+                parse_size(args.size), args.force, args.policy, not args.no_progress,
+                args.allow_untrusted)
     t = a.trial
     out = {"gif": str(a.path), "frames": a.frames, "gif_frames": a.gif_frames,
            "width": a.size[0], "height": a.size[1], "bytes": a.bytes,
@@ -155,6 +159,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--force", type=float, default=5.0, help="disturbance force, N (default 5)")
     p.add_argument("--policy", help="policy zip for the policy methods (default "
                                     "models/policy.zip)")
+    provenance.add_argument(p)
     p.add_argument("--out", required=True, help="the GIF file to write")
     p.add_argument("--fps", type=float, default=10.0,
                    help=f"frames per simulated second (default 10, at most {MAX_FPS:g})")

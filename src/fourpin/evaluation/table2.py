@@ -59,6 +59,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
+from fourpin import provenance
 from fourpin.executors import add_arguments as add_executor_arguments
 from fourpin.executors import check as check_executor
 from fourpin.executors import run_jobs
@@ -86,9 +87,10 @@ class Runner:
     worker, which executor, a resumed run)."""
 
     def __init__(self, method: str, policy_path: str | None = None,
-                 attempts: int = 1) -> None:
+                 attempts: int = 1, allow_untrusted: bool = False) -> None:
         """Load the policy (``models/policy.zip`` by default) if needed; ``attempts``: the
-        closes a trial may make (module docstring)."""
+        closes a trial may make (module docstring); ``allow_untrusted``: as
+        :meth:`~fourpin.learn.policy.GraspPolicy.load`."""
         from fourpin.methods import GraspMethod
         from fourpin.vision.camera import CameraModel
 
@@ -100,7 +102,7 @@ class Runner:
         if method in POLICY_METHODS:
             from fourpin.learn.policy import GraspPolicy
 
-            policy = GraspPolicy.load(policy_path)
+            policy = GraspPolicy.load(policy_path, allow_untrusted=allow_untrusted)
         self.method = GraspMethod(method, policy, CameraModel.from_config())
         self.attempts = attempts
 
@@ -136,13 +138,14 @@ def command_line() -> str:
 _RUNNER: Runner | None = None
 
 
-def _init_worker(method: str, policy_path: str | None, attempts: int) -> None:
+def _init_worker(method: str, policy_path: str | None, attempts: int,
+                 allow_untrusted: bool) -> None:
     global _RUNNER
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
-    _RUNNER = Runner(method, policy_path, attempts)
+    _RUNNER = Runner(method, policy_path, attempts, allow_untrusted)
 
 
 def _object_trials(poly: np.ndarray, index: int, start: int, trials: int, seed: int,
@@ -184,7 +187,7 @@ def policy_sha256(policy_path: str | None = None) -> str | None:
     from fourpin.learn.dataset import resolve
 
     path = resolve(policy_path or config.load("learn")["ppo"]["out"])
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return provenance.file_sha256(path) if path.is_file() else None
 
 
 class Journal:
@@ -227,7 +230,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         beyond: tuple[float, ...] = (),
         journal: Path | None = None, attempts: int = 1,
         object_set: str = "test", executor: str = "process",
-        address: str | None = None) -> dict[str, Any]:
+        address: str | None = None, allow_untrusted: bool = False) -> dict[str, Any]:
     """Run Table 2 for ``method`` on the first ``objects`` of ``object_set``; return the
     JSON-able result (module docstring). ``workers`` cells run the objects' trials on
     ``executor`` (:mod:`fourpin.executors`: ``process`` or ``ray``, with the Ray
@@ -236,6 +239,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
     With ``journal`` (a JSON-lines file), finished objects are recorded as they finish
     and a rerun with the same settings only runs the trials still missing (also when it
     asks for more objects or trials than the run that wrote the journal).
+    ``allow_untrusted``: as :meth:`~fourpin.learn.policy.GraspPolicy.load`.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -275,7 +279,7 @@ def run(method: str, objects: int = 100, trials: int = 5, seed: int = 0, force: 
         return polys[i], i, len(results.get(i, [])), trials, seed, force, beyond
 
     for j, new in run_jobs(_object_trials, [job(i) for i in todo], workers, executor, address,
-                           _init_worker, (method, policy_path, attempts)):
+                           _init_worker, (method, policy_path, attempts, allow_untrusted)):
         finished(todo[j], new)
     bar.close()
     flat = [t for i in sorted(results) for t in results[i]]
@@ -377,7 +381,7 @@ def _cmd_table2(args: argparse.Namespace) -> int:
     journal = None if out is None else out.with_name(out.name + ".partial.jsonl")
     res = run(args.method, args.objects, args.trials, args.seed, args.force, args.workers,
               args.policy, not args.no_progress, tuple(args.beyond), journal,
-              args.attempts, args.set, args.executor, args.address)
+              args.attempts, args.set, args.executor, args.address, args.allow_untrusted)
     res["command"] = command_line()
     if out is not None:
         out.write_text(json.dumps(res, indent=1))
@@ -414,6 +418,7 @@ def register(subparsers: Any) -> None:
     add_executor_arguments(p, "one object's trials")
     p.add_argument("--policy", help="policy zip for the policy methods (default "
                                     "models/policy.zip)")
+    provenance.add_argument(p)
     p.add_argument("--out", help="also write the JSON object to this file; finished objects "
                                  "go to FILE.partial.jsonl as they finish and a rerun of "
                                  "the same command resumes from it")

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from fourpin import config
+from fourpin import config, provenance
 from fourpin.executors import add_arguments as add_executor_arguments
 
 
@@ -81,7 +81,8 @@ def _distill_policy(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.config)
     log = distill(cfg, args.policy, args.out, args.objects, args.workers, args.executor,
-                  args.address, progress=not args.no_progress)
+                  args.address, progress=not args.no_progress,
+                  allow_untrusted=args.allow_untrusted)
     last = log["history"][-1]
     print(json.dumps({k: log[k] for k in ("policy_in_sha256", "policy_out_sha256", "views",
                                           "local_targets", "wall_s")}
@@ -94,7 +95,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
     from fourpin.learn.policy import GraspPolicy
 
     cfg = load_config(args.config)
-    policy = GraspPolicy.load(args.policy, cfg)
+    policy = GraspPolicy.load(args.policy, cfg, allow_untrusted=args.allow_untrusted)
     res = evaluate(cfg, policy, args.objects, args.poses, progress=not args.json,
                    planner=args.planner, physical=args.physical)
     print(json.dumps(res, indent=None if args.json else 1))
@@ -108,7 +109,8 @@ def _compare_policies(args: argparse.Namespace) -> int:
     from fourpin.learn.validation import Validator
 
     cfg = load_config(args.config)
-    policies = {p: GraspPolicy.load(p, cfg) for p in args.policies}
+    policies = {p: GraspPolicy.load(p, cfg, allow_untrusted=args.allow_untrusted)
+                for p in args.policies}
     vaes = {json.loads(Path(p).with_suffix(".json").read_text())["vae"] for p in policies}
     if len(vaes) != 1:
         raise ValueError(f"compare-policies needs policies of one VAE, got {sorted(vaes)}")
@@ -152,6 +154,7 @@ def register(subparsers: Any) -> None:
         "(one round of expert iteration; config distill)")
     common(p)
     p.add_argument("--policy", help="policy zip to start from (default ppo.out)")
+    provenance.add_argument(p)
     p.add_argument("--out", required=True,
                    help="where the distilled policy goes (the same path as --policy "
                         "replaces it)")
@@ -164,6 +167,7 @@ def register(subparsers: Any) -> None:
                               help="analytic success of the policy on held-out objects")
     common(p)
     p.add_argument("--policy", help="policy zip (default ppo.out)")
+    provenance.add_argument(p)
     p.add_argument("--objects", type=int, default=100, help="held-out objects (default 100)")
     p.add_argument("--poses", type=int, help="view poses per object (default from config)")
     p.add_argument("--planner", action="store_true",
@@ -180,6 +184,7 @@ def register(subparsers: Any) -> None:
         "says (model selection; JSON)")
     common(p)
     p.add_argument("policies", nargs="+", help="policy zips (each with its .json sidecar)")
+    provenance.add_argument(p)
     p.add_argument("--objects", type=int, default=1000, help="objects (default 1000)")
     p.add_argument("--skip", type=int, default=300000,
                    help="training objects skipped, beyond every pool (default 300000)")

@@ -22,9 +22,7 @@ The result is saved like a PPO policy (zip and sidecar); every load path is unch
 
 from __future__ import annotations
 
-import hashlib
 import json
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +33,7 @@ import torch
 from tqdm import tqdm
 
 from fourpin.learn.dataset import resolve
+from fourpin.provenance import file_sha256
 
 CHUNK = 250  # views per job
 _TEACHERS: dict[str, Any] = {}
@@ -59,7 +58,7 @@ class Targets:
 
 
 def _teach_chunk(policy_path: str, cfg: dict[str, Any], start: int, n: int,
-                 seed: int) -> tuple[np.ndarray, ...]:
+                 seed: int, allow_untrusted: bool = False) -> tuple[np.ndarray, ...]:
     """Teacher targets of views ``start`` .. ``start + n - 1`` (one per training object;
     their poses drawn from ``seed + start``)."""
     from fourpin.learn.dataset import make_renderer, sample_view_poses
@@ -67,10 +66,10 @@ def _teach_chunk(policy_path: str, cfg: dict[str, Any], start: int, n: int,
     from fourpin.learn.policy import GraspPolicy
     from fourpin.random_objects import training_set
 
-    key = f"{policy_path}:{sha256(policy_path)}"     # a file distilled in place is new
+    key = f"{policy_path}:{file_sha256(policy_path)}"   # a file distilled in place is new
     if key not in _TEACHERS:    # one per worker process
         _TEACHERS.clear()
-        _TEACHERS[key] = GraspPolicy.load(policy_path, cfg)
+        _TEACHERS[key] = GraspPolicy.load(policy_path, cfg, allow_untrusted=allow_untrusted)
     teacher = _TEACHERS[key]
     render = make_renderer(cfg["dataset"]["renderer"])
     polys = training_set(n, skip=start)
@@ -97,14 +96,16 @@ def _teach_chunk(policy_path: str, cfg: dict[str, Any], start: int, n: int,
 
 def teach(cfg: dict[str, Any], policy_path: str | Path, objects: int, seed: int,
           workers: int = 1, executor: str = "process", address: str | None = None,
-          progress: bool = True) -> Targets:
+          progress: bool = True, allow_untrusted: bool = False) -> Targets:
     """The teacher's targets on one view of each of the first ``objects`` training
     objects (the pool's: the actor's own training distribution), on ``workers`` workers;
-    the result does not depend on the executor or the worker count."""
+    the result does not depend on the executor or the worker count. ``allow_untrusted``:
+    as :meth:`~fourpin.learn.policy.GraspPolicy.load`."""
     from fourpin.executors import run_jobs
 
     starts = list(range(0, objects, CHUNK))
-    jobs = [(str(policy_path), cfg, a, min(CHUNK, objects - a), seed) for a in starts]
+    jobs = [(str(policy_path), cfg, a, min(CHUNK, objects - a), seed, allow_untrusted)
+            for a in starts]
     parts: list[Any] = [None] * len(jobs)
     bar = tqdm(total=objects, desc="teacher", unit="view", disable=not progress)
     for j, part in run_jobs(_teach_chunk, jobs, workers, executor, address):
@@ -159,21 +160,18 @@ def fit_actor(policy: Any, z: np.ndarray, targets: np.ndarray, epochs: int,
     return history
 
 
-def sha256(path: str | Path) -> str:
-    """SHA-256 (hex) of a file."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def distill(cfg: dict[str, Any], policy_path: str | Path | None = None,
             out: str | Path | None = None, objects: int | None = None, workers: int = 1,
             executor: str = "process", address: str | None = None,
-            progress: bool = True) -> dict[str, Any]:
+            progress: bool = True, allow_untrusted: bool = False) -> dict[str, Any]:
     """One round of distillation (module docstring) of ``policy_path`` (default ``ppo.out``)
-    into ``out`` (default: the same file) with its sidecar; config ``distill``.
+    into ``out`` (default: the same file) with its sidecar (the new file's SHA-256);
+    config ``distill``. ``allow_untrusted``: as
+    :meth:`~fourpin.learn.policy.GraspPolicy.load`.
 
     Returns the log, also written beside ``out`` as ``<out stem>_distill.json``.
     """
-    from stable_baselines3 import PPO
+    from fourpin.learn.policy import load_ppo, write_sidecar
 
     torch.set_num_threads(int(cfg["ppo"].get("threads", 1)))
     d = cfg["distill"]
@@ -183,24 +181,23 @@ def distill(cfg: dict[str, Any], policy_path: str | Path | None = None,
     if n < 1:
         raise ValueError(f"distillation needs at least one object, got {n}")
     t0 = time.monotonic()
-    src_sha = sha256(src)
-    targets = teach(cfg, src, n, int(d["seed"]), workers, executor, address, progress)
+    src_sha = file_sha256(src)
+    targets = teach(cfg, src, n, int(d["seed"]), workers, executor, address, progress,
+                    allow_untrusted)
     keep = targets.local(float(d["window"]))
     if not keep.any():
         raise ValueError(f"no local targets among {len(keep)} views "
                          f"(distill.window {d['window']})")
     t_teach = time.monotonic() - t0
-    model = PPO.load(src, device="cpu")
+    model, meta = load_ppo(src, allow_untrusted)
     history = fit_actor(model.policy, targets.z[keep], targets.aimed[keep], int(d["epochs"]),
                         int(d["batch_size"]), float(d["lr"]), float(d["val_fraction"]),
                         int(d["fit_seed"]))
     dst.parent.mkdir(parents=True, exist_ok=True)
-    side = src.with_suffix(".json")
-    if dst != src and side.is_file():
-        shutil.copy(side, dst.with_suffix(".json"))
     model.save(dst)
+    write_sidecar(dst, cfg, meta)
     log = {"policy_in": str(policy_path or cfg["ppo"]["out"]), "policy_in_sha256": src_sha,
-           "policy_out_sha256": sha256(dst), "config": d, "views": len(keep),
+           "policy_out_sha256": file_sha256(dst), "config": d, "views": len(keep),
            "sources": {s: int((targets.source == s).sum()) for s in np.unique(targets.source)},
            "local_targets": int(keep.sum()), "teacher_wall_s": t_teach,
            "wall_s": time.monotonic() - t0, "history": history}

@@ -1,8 +1,10 @@
 """Inference API of the learned grasp policy: RGB top view in, pre-grasp command out.
 
 ``GraspPolicy.load(path)`` reads the PPO policy (``models/policy.zip``), its sidecar
-``models/policy.json`` (VAE path, observation pipeline, action ranges), the VAE and the
-``aim`` section of config/learn.yaml. ``plan(rgb)`` is the learned method:
+``models/policy.json`` (VAE path, observation pipeline, action ranges, the SHA-256 of the
+policy and VAE files), the VAE and the ``aim`` section of config/learn.yaml. The policy
+and the VAE are read only when their SHA-256 are those of the sidecar (a policy zip holds
+pickles, which run code: :mod:`fourpin.provenance`). ``plan(rgb)`` is the learned method:
 
 1. **propose**: the camera image becomes the observation (canonical centring/alignment,
    crop, resize: :mod:`fourpin.learn.observation`) in each of the ``aim.turns`` of the
@@ -31,6 +33,7 @@ expressed in the view frame {V} (the gripper frame when the image was taken).
 
 from __future__ import annotations
 
+import io
 import json
 import time
 from dataclasses import dataclass
@@ -51,6 +54,7 @@ from fourpin.learn.observation import Observer, compose
 from fourpin.planar import inverse
 from fourpin.planner import aim as aim_at_valleys
 from fourpin.planner import plan
+from fourpin.provenance import file_sha256, read_trusted
 from fourpin.vision.contour import polygon_from_image
 
 
@@ -85,12 +89,40 @@ class PolicyGrasp:
                 "depth": self.depth}
 
 
-def write_sidecar(policy_path: str | Path, cfg: dict[str, Any]) -> Path:
-    """Write ``<policy>.json``: what :meth:`GraspPolicy.load` needs besides the weights."""
+def sidecar_meta(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The sidecar's fields from a learning config: VAE path, observation pipeline (the
+    ``dataset`` section) and action map (``env``)."""
+    return {"vae": str(cfg["vae"]["path"]), "env": cfg["env"], "dataset": cfg["dataset"]}
+
+
+def write_sidecar(policy_path: str | Path, cfg: dict[str, Any],
+                  meta: dict[str, Any] | None = None) -> Path:
+    """Write ``<policy>.json``: what :meth:`GraspPolicy.load` needs besides the weights.
+
+    ``meta`` (default :func:`sidecar_meta` of ``cfg``) plus the SHA-256 of the policy file
+    and of its VAE as they are now (``sha256``, ``vae_sha256``): call it whenever the
+    policy file is (re)written, as :meth:`GraspPolicy.load` refuses another file.
+    """
+    meta = {k: v for k, v in (meta or sidecar_meta(cfg)).items()
+            if k not in ("sha256", "vae_sha256")}
     side = Path(policy_path).with_suffix(".json")
-    side.write_text(json.dumps({"vae": str(cfg["vae"]["path"]), "env": cfg["env"],
-                                "dataset": cfg["dataset"]}, indent=1))
+    hashes = {"sha256": file_sha256(policy_path), "vae_sha256": file_sha256(resolve(meta["vae"]))}
+    side.write_text(json.dumps(meta | hashes, indent=1))
     return side
+
+
+def load_ppo(path: str | Path, allow_untrusted: bool = False) -> tuple[PPO, dict | None]:
+    """``PPO.load`` of the policy zip ``path`` (CPU) and its sidecar (None when it has none).
+
+    The zip is unpickled only when its SHA-256 is the sidecar's ``sha256``: else
+    :class:`~fourpin.provenance.UntrustedFileError` (a ValueError) naming the file and
+    both hashes, unless ``allow_untrusted``.
+    """
+    path = Path(path)
+    side = path.with_suffix(".json")
+    meta = json.loads(side.read_text()) if side.is_file() else None
+    data = read_trusted(path, (meta or {}).get("sha256"), side, allow_untrusted)
+    return PPO.load(io.BytesIO(data), device="cpu"), meta
 
 
 class GraspPolicy:
@@ -111,19 +143,25 @@ class GraspPolicy:
         self.model.policy.set_training_mode(False)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, cfg: dict[str, Any] | None = None
-             ) -> GraspPolicy:
-        """Load ``path`` (default ``ppo.out`` of config/learn.yaml) and its sidecar/config."""
+    def load(cls, path: str | Path | None = None, cfg: dict[str, Any] | None = None, *,
+             allow_untrusted: bool = False) -> GraspPolicy:
+        """Load ``path`` (default ``ppo.out`` of config/learn.yaml) and its sidecar/config.
+
+        The policy and its VAE are read only when their SHA-256 are the sidecar's
+        (:func:`load_ppo`); ``allow_untrusted`` loads them without (a file without a
+        sidecar then takes the VAE and pipeline of ``cfg``).
+        """
         torch.set_num_threads(1)  # a small network: extra threads only spin (cores shared)
         cfg = cfg or config.load("learn")
         path = resolve(path or cfg["ppo"]["out"])
         if not path.is_file():
             raise FileNotFoundError(f"no policy at {path}; run `fourpin train-policy`")
-        side = path.with_suffix(".json")
-        meta = json.loads(side.read_text()) if side.is_file() else {
-            "vae": cfg["vae"]["path"], "env": cfg["env"], "dataset": cfg["dataset"]}
-        model = PPO.load(path, device="cpu")
-        encoder = vae.Encoder(vae.load(resolve(meta["vae"]))[0])
+        model, meta = load_ppo(path, allow_untrusted)
+        meta = meta or sidecar_meta(cfg)
+        vae_path = resolve(meta["vae"])
+        read_trusted(vae_path, meta.get("vae_sha256"), path.with_suffix(".json"),
+                     allow_untrusted)
+        encoder = vae.Encoder(vae.load(vae_path)[0])
         return cls(model, encoder, make_observer(meta), ActionMap.from_config(meta["env"]),
                    aim=cfg.get("aim"))
 

@@ -188,7 +188,8 @@ def train(cfg: dict[str, Any], progress: bool = True) -> dict[str, Any]:
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     state: dict[str, Any] = {"epoch": 0, "history": [], "wall_s": 0.0}
     if ckpt.is_file():
-        blob = torch.load(ckpt, map_location="cpu", weights_only=False)
+        # tensors, numbers and containers only: no unpickled code (as in load)
+        blob = torch.load(ckpt, map_location="cpu", weights_only=True)
         model.load_state_dict(blob["model"])
         opt.load_state_dict(blob["optimizer"])
         state = blob["state"]
