@@ -9,7 +9,8 @@ the one grasp sequence, ``fourpin.sequence.GraspSequence``. Prints one JSON obje
 
 - ``in_process`` / ``graph``: wall seconds per trial after start-up, and the Table 2
   rates (held, held 5 N, certified, any contacts);
-- ``ratio``: graph / in-process wall time per trial (target <= 1.5);
+- ``ratio``: graph / in-process wall time per trial (target <= 1.3), and the median of the
+  trial-by-trial ratios (``trial_wall_s``: each trial's wall s, either way);
 - ``agreement``: trials with the same outcome (held, held 5 N, certified), and per rate
   the difference against two binomial standard errors (``within_noise``).
 
@@ -41,11 +42,15 @@ def in_process(method: str, set_name: str, count: int, trials: int, seed: int) -
 
     polys = object_set(set_name, count)
     runner = table2.Runner(method)
-    out, t0 = [], time.perf_counter()
+    out, walls, t0 = [], [], time.perf_counter()
     for i in tqdm(range(count), desc="in-process", file=sys.stderr):
-        out += [runner.trial(polys[i], i, k, seed, 5.0) for k in range(trials)]
+        for k in range(trials):
+            start = time.perf_counter()
+            out.append(runner.trial(polys[i], i, k, seed, 5.0))
+            walls.append(round(time.perf_counter() - start, 3))
     wall = time.perf_counter() - t0
-    return table2.summarise(method, out, count, trials, seed, 5.0, 1, wall)
+    return {**table2.summarise(method, out, count, trials, seed, 5.0, 1, wall),
+            "trial_wall_s": walls}
 
 
 def through_graph(method: str, set_name: str, count: int, trials: int, seed: int,
@@ -95,10 +100,14 @@ def main(argv: list[str] | None = None) -> int:
         "method": args.method, "set": args.set, "objects": args.count, "trials": args.trials,
         "seed": args.seed,
         "in_process": {"wall_s_per_trial": local["wall_s"] / n,
-                       **{r: local[r] for r in RATES}},
-        "graph": {"wall_s_per_trial": graph["wall_s"] / n, **{r: graph[r] for r in RATES}},
+                       "trial_wall_s": local["trial_wall_s"], **{r: local[r] for r in RATES}},
+        "graph": {"wall_s_per_trial": graph["wall_s"] / n,
+                  "trial_wall_s": graph["trial_wall_s"], **{r: graph[r] for r in RATES}},
         "ratio": (graph["wall_s"] / n) / (local["wall_s"] / n),
-        "target_ratio": 1.5,
+        # the same trial through the graph over in-process, trial by trial
+        "ratio_per_trial_median": float(np.median(np.divide(graph["trial_wall_s"],
+                                                            local["trial_wall_s"]))),
+        "target_ratio": 1.3,
         "agreement": agreement(local, graph),
         "policy_sha256": graph.get("policy_sha256"),
         "command": " ".join(["python", "bench/bench_graph.py", *sys.argv[1:]]),

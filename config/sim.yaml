@@ -72,6 +72,11 @@ arm:
   position_gain: 0.3        # PyBullet POSITION_CONTROL positionGain (Kp, normalised)
   velocity_gain: 1.0
   max_joint_speed: 1.0      # rad/s used for planned motions (driver limit 3.1416 rad/s)
+  # rad/s^2, the joints' deceleration when a FollowJointTrajectory goal is cancelled or
+  # stopped (sim_node): all joints brake together, from the full 3.14 rad/s in 0.8 s, from
+  # the planned 1 rad/s in 0.25 s. UR-like: a few rad/s^2 (URScript's default movej
+  # acceleration is 1.4 rad/s^2), well within the 150 / 28 N m of the UR5e's joints
+  max_acceleration: 4.0
   settle_tolerance: 0.001   # rad, a joint target counts as reached (grasp_node waits on it)
 
 gripper:
@@ -88,6 +93,8 @@ grasp:
   pin_tip_clearance: 0.006  # m, pin tips above the table top while grasping
   lift_height: 0.10         # m
   approach_height: 0.15     # m, {G} above its grasp pose before the straight descent
+  pregrasp_tolerance: 0.002 # m, {G} farther than this from the pre-grasp pose: the arm
+                            # stalled on its way, and the trial fails before the descent
   search_height: 0.45       # m, {G} above the table in the locating view (sees the spawn area)
   close_time: 1.5           # s, max time the palms get to close
   hold_threshold: 0.005     # m, object must follow the gripper within this during the lift

@@ -24,6 +24,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <!-- FollowJointTrajectory (the workspace's control_msgs where ROS 2 has none) -->
+  <exec_depend>control_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
   <!-- the shared rclpy helpers (conversions, the node main) -->
   <exec_depend>fourpin_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -62,6 +64,72 @@ def test_follow_trajectory_rejects_bad_input(cell):
         cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.1]), (q0 + 1.0)[None])
 
 
+def _time_to_reach(cell, goal, duration):
+    """Simulated s until the arm is within 1e-3 rad of ``goal`` on a move of ``duration`` s."""
+    q0 = cell.arm.joint_positions()
+    cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.0, duration]),
+                           np.stack([q0, goal]))
+    t0 = cell.time
+    while np.abs(cell.arm.joint_positions() - goal).max() > 1e-3:
+        assert cell.time - t0 < 4 * duration, "the arm did not get there"
+        cell.step()
+    return cell.time - t0
+
+
+def test_speed_scaling_plays_trajectories_slower(cell):
+    """At 0.5 (the UR speed slider) a move takes twice as long; the default is 1."""
+    cell.reset()
+    assert cell.speed_scaling == 1.0
+    goal = cell.arm.joint_positions() + np.array([0.4, -0.2, 0.2, 0.0, 0.0, 0.3])
+    full = _time_to_reach(cell, goal, 0.5)
+    cell.reset()
+    cell.set_speed_scaling(0.5)
+    try:
+        half = _time_to_reach(cell, goal, 0.5)
+        ref = cell.arm_reference()
+        assert ref.done and ref.trajectory is not None
+    finally:
+        cell.set_speed_scaling(1.0)
+    assert half == pytest.approx(2 * full, abs=0.02)
+    with pytest.raises(ValueError, match="speed scaling"):
+        cell.set_speed_scaling(0.0)
+
+
+def test_speed_scaling_changed_mid_motion_goes_on_from_there(cell):
+    """The running trajectory keeps its place: its time runs slower from the change on."""
+    cell.reset()
+    q0 = cell.arm.joint_positions()
+    goal = q0 + 0.4
+    cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.0, 1.0]), np.stack([q0, goal]))
+    cell.wait(0.5)
+    before = cell.arm_reference()
+    cell.set_speed_scaling(0.25)
+    try:
+        np.testing.assert_allclose(cell.arm_reference().positions, before.positions)
+        np.testing.assert_allclose(cell.arm_reference().velocities, 0.25 * before.velocities)
+        cell.wait(1.0)                            # 0.25 s of the trajectory's time
+        np.testing.assert_allclose(cell.arm_reference().positions, q0 + 0.4 * 0.75, atol=1e-6)
+    finally:
+        cell.set_speed_scaling(1.0)
+
+
+def test_brake_stops_the_measured_motion_at_rest(cell):
+    """A cancel's stop: from full motion to rest within the acceleration limit's time."""
+    cell.reset()
+    q0 = cell.arm.joint_positions()
+    goal = q0 + np.array([1.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.0, 1.0]), np.stack([q0, goal]))
+    cell.wait(0.5)
+    v = cell.arm.joint_velocities()
+    assert np.abs(v).max() > 0.9
+    stop = cell.brake(4.0)
+    assert stop.velocity_ok(cell.arm.joint_positions())
+    assert stop.duration == pytest.approx(np.abs(v).max() / 4.0)
+    cell.wait(stop.duration + 0.02)
+    assert np.abs(cell.arm.joint_velocities()).max() < 0.01
+    np.testing.assert_allclose(cell.arm.joint_positions(), stop.positions[-1], atol=1e-4)
+
+
 def test_gripper_command_is_reached_and_validated(cell):
     cell.reset()
     cell.command_gripper(GripperParams(0.03, 0.05, 0.06, -0.01))
@@ -119,6 +187,50 @@ def test_planned_grasp_is_executed_by_the_motors(cell, seq):
     c = cell.certify((0, 0, 0, 2))
     assert c.certified and c.form_closure, c
     np.testing.assert_allclose(cell.object_pose_in_gripper(), held_at, atol=1e-9)  # untouched
+    with ThreadPoolExecutor(1) as worker:         # as sim_node runs it: the same verdict
+        assert worker.submit(cell.certification((0, 0, 0, 2))).result() == c
+
+
+def test_a_push_runs_one_physics_step_at_a_time(cell):
+    """push_steps: one step per next() (a host keeps the world moving between them), the
+    arm following its trajectory meanwhile; its value is push()'s motion."""
+    cell.reset()
+    cell.spawn_object("cube", (0.45, 0.05, 0.3))
+    q0 = cell.arm.joint_positions()
+    cell.follow_trajectory(kinematics.JOINT_NAMES, np.array([0.0, 1.0]),
+                           np.stack([q0, q0 + 0.1]))
+    steps = cell.push_steps(Push(np.array([5.0, 0.0, 0.0]), np.zeros(3)), 0.2)
+    times, joints = [], []
+    while True:
+        try:
+            next(steps)
+        except StopIteration as end:
+            moved = end.value
+            break
+        times.append(cell.time)
+        joints.append(cell.arm.joint_positions()[0])
+    dt = cell.world.time_step
+    settle = cell.world.steps_for(float(cell.cfg["disturbance"]["settle_time"]))
+    assert len(times) == cell.world.steps_for(0.2) + settle
+    np.testing.assert_allclose(np.diff(times), dt)
+    assert joints[-1] - joints[0] > 0.05               # the arm moved on during the push
+    assert moved[0] > 1e-3                             # the cube slid along the table
+    with pytest.raises(ValueError, match="no object"):
+        cell.reset()
+        cell.push_steps(Push(np.zeros(3), np.zeros(3)), 0.1)
+
+
+def test_a_certification_on_another_thread_gives_the_same_verdict(cell):
+    """certification(seed)() on a worker thread, the cell stepping meanwhile, is certify()."""
+    cell.reset()
+    cell.spawn_object("cube", (0.47, -0.04, 0.0))
+    job = cell.certification(5)
+    here = cell.certify(5)
+    with ThreadPoolExecutor(1) as worker:
+        there = worker.submit(job)
+        while not there.done():
+            cell.step(5)
+        assert there.result() == here
 
 
 def test_a_friction_grasp_on_parallel_edges_is_lifted_but_not_certified(cell, seq):

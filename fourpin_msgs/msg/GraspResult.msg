@@ -18,5 +18,8 @@ bool held_any                  # held without force on however many pins (paper'
 bool held_under_disturbance_any  # ... and under the disturbance force
 bool reached_closure           # the contacts reached are a first-order form closure
 string failure                 # the first stage that failed ("" when all passed)
+string safe_stop               # after a trial that did not hold: what was done to leave the
+                               # cell safe (arm stopped, object lowered, gripper opened,
+                               # retreated), as measured; "" after a held one
 bool success                   # true when the trial ran to the end (not: object held)
 string message                 # human-readable status or error

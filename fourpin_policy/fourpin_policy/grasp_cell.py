@@ -258,6 +258,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         'the synthetic planner or the plain VAE+PPO policy')
     p.add_argument('--policy', type=Path, default=None,
                    help='PPO policy file for grasp_node (default: config/learn.yaml ppo.out)')
+    p.add_argument('--allow-untrusted', action='store_true',
+                   help='let grasp_node load a policy whose SHA-256 is not its sidecar\'s')
     p.add_argument('--disturbance', type=float, default=5.0,
                    help='disturbance force in N after lifting (0: none; default 5)')
     p.add_argument('--seed', type=int, default=0, help='seed of the object poses')
@@ -309,25 +311,32 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def run_table2(client: CellClient, args: argparse.Namespace, out: list[Any]) -> int:
-    """Run the Table 2 protocol through the graph, appending each Trial to ``out``."""
+def run_table2(client: CellClient, args: argparse.Namespace, out: list[Any],
+               walls: list[float]) -> int:
+    """Run the Table 2 protocol through the graph, appending each Trial to ``out`` and its
+    wall time (s, spawn included) to ``walls``."""
     from tqdm import tqdm
 
     bar = tqdm(total=len(args.polygons) * args.trials, desc=f'graph table2 {args.method}',
                unit='trial', file=sys.stderr)
     for index, poly in enumerate(args.polygons):
         for k in range(args.trials):
+            t0 = time.monotonic()
             out.append(client.table2_trial(poly, index, k, args.seed, args.method,
                                            args.disturbance, args.trial_timeout))
+            walls.append(time.monotonic() - t0)
             bar.update()
     bar.close()
     return 0
 
 
-def table2_result(args: argparse.Namespace, trials: list[Any], wall_s: float) -> dict:
-    """Return the ``fourpin table2`` JSON object of the graph's trials, with provenance."""
+def table2_result(args: argparse.Namespace, trials: list[Any], wall_s: float,
+                  walls: list[float]) -> dict:
+    """Return the ``fourpin table2`` JSON object of the graph's trials, with provenance and
+    each trial's wall time (``trial_wall_s``)."""
     res = _table2.summarise(args.method, trials, len(args.polygons), args.trials, args.seed,
                             args.disturbance, 1, wall_s)
+    res['trial_wall_s'] = [round(w, 3) for w in walls]
     res['attempts'], res['object_set'], res['resumed_trials'] = 1, args.set, 0
     if args.method in _table2.POLICY_METHODS:
         res['policy_sha256'] = _table2.policy_sha256(
@@ -348,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     rc = 0
     rows: list[dict[str, Any]] = []
     trials: list[Any] = []
+    walls: list[float] = []   # each trial's wall time, s
     bag = ExitStack()   # the --record bag: finished however the run ends
     try:
         if args.record is not None:     # on a recorder node of its own, spun in a thread
@@ -361,6 +371,8 @@ def main(argv: list[str] | None = None) -> int:
                      'grasp_node': [*sim_time, '-p', f'method:={args.method}']}
         if args.policy is not None:
             node_args['grasp_node'] += ['-p', f'policy_path:={args.policy.resolve()}']
+        if args.allow_untrusted:
+            node_args['grasp_node'] += ['-p', 'allow_untrusted_policy:=true']
         for pkg, exe in NODES:
             procs.start(pkg, exe, node_args.get(exe))
         client = CellClient(procs)
@@ -369,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         print('[grasp_cell] ready', file=sys.stderr)
         if args.set is not None:
             t0 = time.monotonic()
-            rc = run_table2(client, args, trials)
+            rc = run_table2(client, args, trials, walls)
             wall = time.monotonic() - t0
             args.object_list = []
         poses = iter(random_poses(len(args.object_list) * args.trials, args.seed))
@@ -395,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
             client.destroy_node()
         rclpy.try_shutdown()
     if trials:
-        res = table2_result(args, trials, wall if rc == 0 else float('nan'))
+        res = table2_result(args, trials, wall if rc == 0 else float('nan'), walls)
         if args.out is not None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(res, indent=1) + '\n')

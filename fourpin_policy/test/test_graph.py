@@ -7,6 +7,7 @@ and the processes are always stopped. Faults are real: a node process is killed.
 """
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -15,11 +16,12 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from fourpin_ros.processes import ClientGraph, spin_until_done
-from rclpy.action import ActionClient
+from rclpy.action import ActionClient, ActionServer
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from control_msgs.action import FollowJointTrajectory
 from fourpin import kinematics
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
@@ -85,7 +87,9 @@ def test_the_grasp_action_reports_its_stages_and_a_certified_result(graph):
     r = res.result
     assert r.held and r.held_under_disturbance and r.certified, res.message
     assert all(r.contacts) and r.grasped and r.reached_closure and r.failure == ''
-    assert res.result.header.stamp.sec < 3600       # sim time: the node's clock is /clock
+    # sim time: the node's clock is the cell's /clock, which stamps the joint states
+    cell_now = graph.joints[-1].header.stamp
+    assert abs(res.result.header.stamp.sec - cell_now.sec) <= 2
     order = [s for i, s in enumerate(stages) if s not in stages[:i]]
     assert order == ['locate', 'view', 'plan', 'approach', 'close', 'lift', 'hold', 'push',
                      'certify', 'release'], stages
@@ -106,6 +110,30 @@ def test_cancel_stops_the_arm_and_opens_the_gripper(graph):
         return (q > default_spec().ranges['q'][1] - 1e-3
                 and float(np.abs(np.asarray(msg.velocity[:6])).max()) < 1e-3)
     assert graph.spin_until(lambda: graph.joints and at_rest(), 30.0)
+
+
+def test_ctrl_c_of_ros2_action_send_goal_cancels_the_grasp(graph):
+    """Ctrl-C of ``ros2 action send_goal``: the goal is canceled, the arm comes to rest."""
+    spawn(graph, 'X', seed=9)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.Popen([sys.executable, '-m', 'ros2lite', 'action', 'send_goal',
+                             '/fourpin/execute_grasp', 'fourpin_msgs/action/ExecuteGrasp',
+                             '{method: planner}'], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        lines, end = [], time.monotonic() + 60.0
+        while not any(line.startswith('Goal accepted') for line in lines):
+            assert time.monotonic() < end and proc.poll() is None, ''.join(lines)
+            lines.append(proc.stdout.readline())
+        graph.spin_until(lambda: False, 3.0)      # into the trial's motions
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert 'Goal canceled.' in out and 'canceled' in out, out
+    assert out.endswith('Goal finished with status: CANCELED\n'), out
+    assert graph.spin_until(lambda: graph.joints and float(
+        np.abs(np.asarray(graph.joints[-1].velocity[:6])).max()) < 1e-3, 30.0)
 
 
 def test_a_goal_during_a_trial_is_rejected(graph):
@@ -151,7 +179,7 @@ def test_a_vanished_planning_service_is_a_clear_error(graph):
     graph.procs.kill('gqs_node')
     spawn(graph, 'X', seed=5)
     status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
-    assert status == GoalStatus.STATUS_SUCCEEDED and not res.success
+    assert status == GoalStatus.STATUS_ABORTED and not res.success   # not held: ABORTED
     assert '/plan_grasp' in res.message, res.message
     assert 'not available' in res.message or 'vanished' in res.message, res.message
     graph.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
@@ -197,34 +225,44 @@ def test_a_camera_that_falls_silent_fails_the_grasp_naming_it(tmp_path):
         assert time.monotonic() - link['cut'] < 20.0   # far below the 60 s motion timeout
 
 
-ARM = 'scaled_joint_trajectory_controller/joint_trajectory'
+FOLLOW = 'scaled_joint_trajectory_controller/follow_joint_trajectory'
 
 
 def relayed_trial(tmp_path, domain: int, change) -> tuple:
     """
-    Run one trial with grasp_node's trajectories relayed to sim_node through this test.
+    Run one trial with grasp_node's arm goals relayed to sim_node through this test.
 
-    From the approach stage on, ``change(msg)`` may alter a trajectory (True when it did).
-    Returns (the result, how many trajectories were changed, wall s from the approach on).
+    The test serves the arm's FollowJointTrajectory action in grasp_node's place and
+    forwards each goal to sim_node's; from the approach stage on, ``change(trajectory)``
+    may alter it (True when it did). Returns (the result, how many goals were changed,
+    wall s from the approach on).
     """
     with ClientGraph.private(tmp_path, domain, 'test_relay') as g:
         g.timeout = 120.0
         g.procs.start('fourpin_sim', 'sim_node', SIM)
         g.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
         g.procs.start('fourpin_policy', 'grasp_node',
-                      [*SIM_TIME, '-p', 'method:=planner', '-r', f'{ARM}:=test/{ARM}'])
-        relay = g.node.create_publisher(JointTrajectory, ARM, 10)
+                      [*SIM_TIME, '-p', 'method:=planner', '-p',
+                       'arm_controller:=test/scaled_joint_trajectory_controller'])
+        arm = ActionClient(g.node, FollowJointTrajectory, FOLLOW)
         link = {'changed': 0, 'since': None}
 
-        def forward(msg: JointTrajectory) -> None:
-            if link['since'] is not None and change(msg):
+        async def forward(handle):
+            goal = handle.request
+            if link['since'] is not None and change(goal.trajectory):
                 link['changed'] += 1
-            relay.publish(msg)
+            sent = await arm.send_goal_async(goal)
+            done = await sent.get_result_async()
+            if done.status == GoalStatus.STATUS_SUCCEEDED:
+                handle.succeed()
+            else:
+                handle.abort()
+            return done.result
 
         def on_feedback(fb) -> None:
             if fb.stage == 'approach' and link['since'] is None:
                 link['since'] = time.monotonic()
-        g.node.create_subscription(JointTrajectory, f'test/{ARM}', forward, 10)
+        ActionServer(g.node, FollowJointTrajectory, f'test/{FOLLOW}', forward)
         spawn(g, 'cube', seed=8)
         _, res = g.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
                              feedback=on_feedback)
@@ -232,21 +270,22 @@ def relayed_trial(tmp_path, domain: int, change) -> tuple:
         return res, link['changed'], time.monotonic() - link['since']
 
 
-def test_a_refused_trajectory_fails_the_grasp_naming_its_topic(tmp_path):
+def test_a_refused_trajectory_fails_the_grasp_naming_the_action(tmp_path):
     """
-    The arm's controller refuses a trajectory: the goal fails naming the topic, at once.
+    The arm's controller refuses a trajectory: the goal fails at once with its reason.
 
-    From the approach on the relay stamps the trajectories 1000 s late; sim_node refuses
-    such a trajectory (another time base) and only logs it, as a UR controller logs a
-    trajectory it rejects.
+    From the approach on the relay stamps the trajectories at 1000 s (another time base);
+    sim_node's controller refuses such a goal with an error code, as a UR controller does,
+    and the trial fails its execute stage.
     """
-    def late(msg: JointTrajectory) -> bool:
-        msg.header.stamp.sec += 1000
+    def late(trajectory: JointTrajectory) -> bool:
+        trajectory.header.stamp.sec += 1000
         return True
     res, changed, took = relayed_trial(tmp_path, (DOMAIN + 7) % 232, late)
     assert changed >= 1, 'the trial sent no trajectory after its approach'
-    assert not res.success and 'refused' in res.message, res.message
-    assert f'test/{ARM}' in res.message, res.message
+    assert not res.result.held and res.result.failure == 'execute', res.message
+    assert 'refused' in res.message, res.message
+    assert f'test/{FOLLOW}' in res.message and 'error_code' in res.message, res.message
     assert took < 30.0   # far below the 60 s motion timeout
 
 
@@ -255,17 +294,20 @@ def test_an_arm_held_up_on_its_way_goes_on_as_in_process(tmp_path):
     The descent is blocked by the table: the trial goes on from there, as in-process.
 
     The relay moves the descent's target 30 mm lower, so the pins (6 mm above the table at
-    the grasp height) stop on the table top and the arm never reaches it.
+    the grasp height) stop on the table top and the arm never reaches it: the controller
+    ends the goal GOAL_TOLERANCE_VIOLATED, and the sequence goes on.
     """
     model = kinematics.ArmModel.from_config()
 
-    def deeper(msg: JointTrajectory) -> bool:
-        first, last = (np.array(p.positions) for p in (msg.points[0], msg.points[-1]))
+    def deeper(trajectory: JointTrajectory) -> bool:
+        points = trajectory.points
+        last = np.array(points[-1].positions)
         goal = model.gripper_pose(last)
-        if goal[2, 3] > model.gripper_pose(first)[2, 3] - 0.05:
+        if len(points) < 2 or goal[2, 3] > model.gripper_pose(
+                np.array(points[0].positions))[2, 3] - 0.05:
             return False                      # not the straight descent
         goal[2, 3] -= 0.03
-        msg.points[-1].positions = model.ik(goal, last).tolist()
+        points[-1].positions = model.ik(goal, last).tolist()
         return True
     res, changed, took = relayed_trial(tmp_path, (DOMAIN + 8) % 232, deeper)
     assert changed == 1, f'{changed} descents were changed'

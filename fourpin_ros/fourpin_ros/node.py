@@ -4,14 +4,15 @@ The one ``main`` of a fourpin node, its parameters, and the one way its services
 ``run_node``: init, spin, clean shutdown (as in ros2/demos); ``declare_parameters``: the
 node's ROS parameters with their defaults from ``share/<package>/config/<node>.yaml`` (a
 ``ros__parameters`` file, installed by colcon, so an installed workspace runs from anywhere);
-``serve``: success and a message, never an exception.
+``serve`` (``serve_async`` for a coroutine): success and a message, never an exception.
 """
 
 from __future__ import annotations
 
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -97,13 +98,33 @@ def serve(node: Node, name: str, work: Callable[[], str], res: Any) -> Any:
     A ValueError (a bad request) answers success false with the reason; any other error
     answers success false too (logged with its traceback): the node keeps serving.
     """
-    try:
+    with _answer(node, name, res):
         res.message = work()
         res.success = True
+    return res
+
+
+async def serve_async(node: Node, name: str, work: Callable[[], Awaitable[str]],
+                      res: Any) -> Any:
+    """
+    Answer as :func:`serve` with the coroutine ``work()`` (an async service callback).
+
+    The executor runs other callbacks while ``work`` awaits.
+    """
+    with _answer(node, name, res):
+        res.message = await work()
+        res.success = True
+    return res
+
+
+@contextmanager
+def _answer(node: Node, name: str, res: Any) -> Iterator[None]:
+    """Turn an exception in the block into success false and a message on ``res``."""
+    try:
+        yield
     except ValueError as e:
         res.success, res.message = False, str(e)
         node.get_logger().warn(f'{name}: {e}')
     except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
         res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
         node.get_logger().error(f'{name}: {traceback.format_exc()}')
-    return res

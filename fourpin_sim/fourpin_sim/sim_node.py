@@ -1,76 +1,116 @@
 """
-sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node.
+sim_node: the PyBullet grasping cell (``fourpin.sim.cell``) as a ROS 2 node, in real time.
 
-Physics is stepped on a wall-clock timer, ``real_time_factor`` times real time (0: as
-fast as the CPU allows, in chunks of ``fast_chunk`` s of simulated time); nodes that set
-``use_sim_time`` follow its ``/clock``. Publishes
-``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand
-camera; re-rendered only when the joints or the object moved) and ``/joint_states`` (the
-six UR5e joints, then the gripper's) at their own rates, and ``/clock``; header stamps
-come from the node's clock (the simulated time with ``use_sim_time``). The robot model and
-its frames as robot_state_publisher would give them: ``/robot_description`` (the URDF the
-simulation loads, latched), ``/tf_static`` (world -> base_link, the URDF's fixed joints,
-camera_link -> camera_optical_frame, the frame of the images) and ``/tf`` with the joint
-states (the moving joints, and world -> object). Follows
-``/scaled_joint_trajectory_controller/joint_trajectory`` (trajectory_msgs, as the UR
-driver) and ``/fourpin_gripper/command``; serves ``/sim/spawn_object``, ``/sim/disturb``
-(a random or an exact push, or with ``certify`` the certification of the grasp:
-``GraspCell.certify``) and ``/sim/grasp_state`` (which pins touch, the object in {G}):
-what grasp_node's grasp sequence needs of a simulated cell. The current object's name is
-latched on ``/sim/object``. Names are relative (shown here in the root namespace).
+It behaves as the UR driver of a real UR5e beside a camera and the gripper. Publishes
+``/camera/image_raw`` + ``/camera/camera_info`` (rgb8, sensor-data QoS, the in-hand camera
+of ``camera_width`` x ``camera_height`` px and ``camera_fov``, drawn in a process of its
+own (:class:`fourpin.sim.camera_process.CameraProcess`) from a sample of the scene and
+stamped with the sample's time; re-drawn only when the joints or the object moved),
+``/joint_states`` (the six UR5e joints, then the gripper's),
+``/speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, the fraction 0..1 of
+the ``speed_scaling`` parameter, the UR's speed slider) and ``/clock``. The robot model
+and its frames as robot_state_publisher would give them: ``/robot_description`` (the URDF
+the simulation loads, latched), ``/tf_static`` (world -> base_link, the URDF's fixed
+joints, camera_link -> camera_optical_frame, the frame of the images) and ``/tf`` with the
+joint states (the moving joints, and world -> object). The arm takes trajectories as the
+UR driver's ``scaled_joint_trajectory_controller``
+(:mod:`fourpin_sim.trajectory_controller`: the ``joint_trajectory`` topic and the
+``follow_joint_trajectory`` action), played ``speed_scaling`` x slower. Follows
+``/fourpin_gripper/command``; serves ``/sim/spawn_object``, ``/sim/disturb`` (a random or
+an exact push, or with ``certify`` the certification of the grasp: ``GraspCell.certify``)
+and ``/sim/grasp_state`` (which pins touch, the object in {G}): what grasp_node's grasp
+sequence needs of a simulated cell. The current object's name is latched on
+``/sim/object``. Names are relative (shown here in the root namespace). Each gripper
+command taken is acknowledged on ``/fourpin_gripper/applied`` (latched
+``std_msgs/Header``, stamped when it took effect): a client times its waits from there.
+
+**One clock.** The cell's clock is an epoch + the simulated time, the epoch being the wall
+time when the node started (when its paced physics starts, the cell built). Every stamp
+the node gives (joint states, /tf, /tf_static, images, camera_info, the gripper's
+acknowledgement, the action's feedback) and ``/clock`` are this clock, with or without
+``use_sim_time``, and trajectory stamps are read in it.
+The physics is paced at ``real_time_factor`` x wall time (0: as fast as the CPU allows);
+when it cannot keep up it runs slower and says so once, and its stamps then honestly lag
+wall time: a lagging physics has no state to give at a wall-time stamp. So nodes with
+``use_sim_time`` agree with the cell exactly, the others (wall clock) within that lag
+(none at factor 1 when the physics keeps pace), and a trajectory plays from its stamp
+either way.
+
+**Nothing blocks the world.** One single-threaded executor runs everything that touches
+the physics (pybullet is not thread safe): the stepping timer, the camera timer, the
+commands and the services (the coroutine ones, sim/disturb and the action, in a reentrant
+callback group, so that one waiting holds no other back; with one thread, still one
+callback at a time). The stepping timer advances the physics in real time and publishes a
+sample (joint states, /tf, the speed scaling, the action's feedback and checks) every ``1
+/ joint_state_rate`` s of wall time's worth of simulated time; images are drawn on another
+core, so a render (~60 ms) does not stall it. A push of ``sim/disturb`` runs inside that
+loop one physics step at a time (``GraspCell.push_steps``), and a certification on a
+worker thread of its own, on the certification rig's separate physics client from a
+snapshot of the grasp (``GraspCell.certification``: the same verdict as in-process); the
+service callback is a coroutine that checks the whole request first and then awaits a
+Future that the stepping timer completes. So joint states, /tf, /clock and images keep
+coming, fresh, while a disturbance runs; one disturbance at a time (a spawn ends a running
+push).
 
 A trajectory starts at its ``header.stamp`` (zero: when it arrives), as with the UR
 driver's joint_trajectory_controller: one that arrives late is played from where it should
-be by then, so it ends at the stamp + its last point's time whatever the delivery took.
-Each gripper command taken is acknowledged on ``/fourpin_gripper/applied`` (latched
-``std_msgs/Header``, stamped when it took effect): a client times its waits from there.
+be by then, so it ends at the stamp + its last point's (scaled) time whatever the delivery
+took.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 import time
-import traceback
-from collections.abc import Callable
+from collections.abc import Generator
+from concurrent.futures import Future as WorkFuture
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from fourpin_ros.conversions import (
-    CLOCK_MISMATCH,
+    NS,
     camera_info_msg,
     image_to_msg,
     msg_to_polygon,
     polygon_key,
     polygon_to_msg,
-    seconds,
-    to_time,
     transform_to_msg,
 )
-from fourpin_ros.node import declare_parameters, run_node, serve
+from fourpin_ros.node import declare_parameters, run_node, serve, serve_async
+from geometry_msgs.msg import Vector3
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Header, String
-from trajectory_msgs.msg import JointTrajectory
+from std_msgs.msg import Float64, Header, String
 
-from fourpin import kinematics, random_objects, shapes
 from fourpin import polygon as fp_polygon
+from fourpin import random_objects, shapes
 from fourpin.forces import Push, random_push
 from fourpin.gripper import GripperParams
 from fourpin.robot_model import RobotModel
+from fourpin.sim.camera_process import CameraProcess
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.objects import frame_pose
+from fourpin.vision.camera import CameraModel
 from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
+from fourpin_sim.trajectory_controller import TrajectoryController
 from tf2_msgs.msg import TFMessage
 
 SCENE_TOL = 1e-5  # m or rad: smaller motions leave the rendered image unchanged
 LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
+# s of wall time: a stall this long (an image render, a spawn) is made up by stepping
+# faster; a longer lag is lost (the physics runs slower than real time)
+CATCH_UP = 0.3
+BUSY = 0.8  # share of a physics tick spent stepping at most: the rest serves messages
 
 
 def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:
@@ -78,44 +118,18 @@ def _range(lo: float, hi: float, text: str, read_only: bool = False) -> Paramete
         FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
 
 
-def trajectory_from_msg(msg: JointTrajectory, current: np.ndarray, late: float = 0.0
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Convert a JointTrajectory (any joint order, positions only) to UR5e-ordered arrays.
+def _pixels(text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=True, integer_range=[
+        IntegerRange(from_value=16, to_value=4096, step=1)])
 
-    Returns (times (K,) s from now, positions (K, 6) rad in ``kinematics.JOINT_NAMES`` order).
-    The arm's ``current`` positions become the point at t = 0 when the first point lies
-    later (the UR driver starts from where the arm is). ``late`` s: how long ago the
-    trajectory should have started (its header stamp; < 0: it starts later); the points
-    keep their times from that start (those already past are dropped), the first one left
-    no sooner than the UR speed limit lets the arm get there. Raises ValueError for missing
-    joints, no points or a point with the wrong number of positions.
-    """
-    names = list(msg.joint_names)
-    missing = [n for n in kinematics.JOINT_NAMES if n not in names]
-    if missing:
-        raise ValueError(f"trajectory lacks joints {', '.join(missing)}")
-    if not msg.points:
-        raise ValueError('trajectory has no points')
-    order = [names.index(n) for n in kinematics.JOINT_NAMES]
-    pos, times = [], []
-    for k, p in enumerate(msg.points):
-        if len(p.positions) != len(names):
-            raise ValueError(f'point {k} has {len(p.positions)} positions for '
-                             f'{len(names)} joints')
-        pos.append(np.asarray(p.positions, dtype=float)[order])
-        times.append(seconds(p.time_from_start))
-    times_a, pos_a = np.array(times), np.array(pos)
-    if late:
-        keep = times_a > late
-        keep[-1] = True             # past its end: straight to the last point
-        times_a, pos_a = times_a[keep] - late, pos_a[keep]
-        # no faster than the driver allows: the first point waits for the arm
-        reach = np.abs(pos_a[0] - current).max() / kinematics.MAX_VELOCITY
-        times_a = times_a + max(0.0, reach - times_a[0])
-    if times_a[0] > 0:
-        times_a, pos_a = np.r_[0.0, times_a], np.vstack([current, pos_a])
-    return times_a, pos_a
+
+@dataclass
+class _Disturbance:
+    """The running ``sim/disturb``: ``done`` completes on the executor thread."""
+
+    done: Future
+    steps: Generator[None, None, Any] | None = None  # a push, one physics step per next()
+    work: WorkFuture | None = None                   # a certification on the worker thread
 
 
 class SimNode(Node):
@@ -134,8 +148,19 @@ class SimNode(Node):
                                 read_only=True),
             'camera_rate': _range(0.0, 120.0, 'Camera image rate, Hz of wall time (0: no '
                                   'images).', read_only=True),
-            'joint_state_rate': _range(1.0, 500.0, 'Joint state (and /tf) rate, Hz of wall '
-                                       'time.', read_only=True),
+            'joint_state_rate': _range(1.0, 500.0, 'Joint state (and /tf, speed scaling, '
+                                       'action feedback) rate, Hz of wall time.',
+                                       read_only=True),
+            'speed_scaling': _range(0.1, 1.0, 'Fraction of their own speed at which '
+                                    'trajectories play (the UR speed slider).'),
+            'goal_tolerance': _range(0.0001, 1.0, 'rad, the FollowJointTrajectory goal '
+                                     'tolerance of a joint the goal gives none.'),
+            'goal_time_tolerance': _range(0.0, 60.0, 's of cell time a FollowJointTrajectory '
+                                          'goal may take beyond its end, when it gives none.'),
+            'camera_width': _pixels('Image width, px.'),
+            'camera_height': _pixels('Image height, px.'),
+            'camera_fov': _range(0.01, 3.1, 'rad, the camera\'s field of view (both axes).',
+                                 read_only=True),
             'seed': ParameterDescriptor(
                 description='Seed of the initial object pose.', read_only=True,
                 integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
@@ -143,21 +168,28 @@ class SimNode(Node):
                 description="Shape spawned at start-up (a name of fourpin.shapes; '' for "
                             'none).', read_only=True),
         })
-
-        self.cell = GraspCell()
+        param = self.get_parameter
+        cam = replace(CameraModel.from_config(), width=param('camera_width').value,
+                      height=param('camera_height').value, fov=param('camera_fov').value)
+        self.cell = GraspCell(camera=cam)
+        # images are drawn on another core: a render (~60 ms) would stall the physics
+        self._camera: CameraProcess | None = CameraProcess(cam)
         self._frames = self.cell.cfg['frames']
         self._model = RobotModel.load()
-        # the latest physics sample: (joint state, T_WO of the object or None), one tuple
-        # so that the heartbeat thread reads a consistent pair
-        self._sample: tuple[JointState, np.ndarray | None] | None = None
         self._behind_warned = False
         self._frame: tuple[np.ndarray, Image] | None = None
+        self._clocked: float | None = None    # the simulated time last on /clock
+        self._tf_stamp: Time | None = None
+        self._disturbance: _Disturbance | None = None
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='certify')
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._image_pub = self.create_publisher(Image, 'camera/image_raw',
                                                 qos_profile_sensor_data)
         self._info_pub = self.create_publisher(CameraInfo, 'camera/camera_info',
                                                qos_profile_sensor_data)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self._speed_pub = self.create_publisher(
+            Float64, 'speed_scaling_state_broadcaster/speed_scaling', 10)
         self._clock_pub = self.create_publisher(ClockMsg, 'clock', 10)  # relative: one per cell
         self._object_pub = self.create_publisher(String, 'sim/object', obj_qos)
         self._applied_pub = self.create_publisher(Header, 'fourpin_gripper/applied', obj_qos)
@@ -166,99 +198,121 @@ class SimNode(Node):
         self._description_pub = self.create_publisher(String, 'robot_description', obj_qos)
         self._tf_static_pub = self.create_publisher(TFMessage, 'tf_static', obj_qos)
         self._tf_pub = self.create_publisher(TFMessage, 'tf', 100)
-        self.create_subscription(JointTrajectory,
-                                 'scaled_joint_trajectory_controller/joint_trajectory',
-                                 self._on_trajectory, 10)
+        # coroutine callbacks: a pending one would hold the node's default (mutually
+        # exclusive) callback group, and the stepping timer with it. One thread runs them
+        # all, so reentrant here still means one callback at a time
+        waiting = ReentrantCallbackGroup()
+        self.controller = TrajectoryController(self, self.cell, self._stamp, waiting)
         self.create_subscription(GripperCommand, 'fourpin_gripper/command',
                                  self._on_gripper, 10)
         self.create_service(SpawnObject, 'sim/spawn_object', self._on_spawn)
-        self.create_service(Disturb, 'sim/disturb', self._on_disturb)
+        self.create_service(Disturb, 'sim/disturb', self._on_disturb, callback_group=waiting)
         self.create_service(GraspState, 'sim/grasp_state', self._on_grasp_state)
 
         cam = self.cell.camera_model()
         self._info = camera_info_msg(cam.K, cam.width, cam.height,
                                      frame_id=self._frames['camera'])
-        self._publish_model()
-        self._wall0, self._sim0 = time.monotonic(), self.cell.time
-        # wall-clock timers: with use_sim_time the node clock is the /clock this node drives
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0 / self.get_parameter('step_rate').value, self._on_step,
-                          clock=wall)
-        # joint states are published from their own thread, the latest state the physics
-        # left: they keep flowing (the cell's heartbeat) while a service runs the physics
-        self._stop = threading.Event()
-        period = 1.0 / self.get_parameter('joint_state_rate').value
-        self._heartbeat = threading.Thread(target=self._publish_joints, args=(period,),
-                                           daemon=True)
-        self._heartbeat.start()
-        rate = self.get_parameter('camera_rate').value
-        if rate > 0:
-            self.create_timer(1.0 / rate, self._publish_camera, clock=wall)
-        first = self.get_parameter('initial_object').value
+        first = param('initial_object').value
         if first:
             res = self._on_spawn(SpawnObject.Request(shape=first, random_pose=True,
-                                                     seed=self.get_parameter('seed').value),
+                                                     seed=param('seed').value),
                                  SpawnObject.Response())
             if not res.success:
                 self.get_logger().error(f'initial object: {res.message}')
+        # the cell clock (ns): it reads the wall time now, as the paced physics starts
+        self._epoch = time.time_ns() - round(self.cell.time * 1e9)
+        self._publish_model()
+        self._rtf = param('real_time_factor').value
+        self._wall0, self._sim0 = time.monotonic(), self.cell.time
+        self._since_sample, self._sampled_at = 0, time.monotonic()
+        # wall-clock timers: with use_sim_time the node clock is the /clock this node drives
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / param('step_rate').value, self._on_step, clock=wall)
+        rate = param('camera_rate').value
+        if rate > 0:
+            self.create_timer(1.0 / rate, self._publish_camera, clock=wall)
+        else:
+            self._camera.close()
+            self._camera = None
+        self._sample()
         self.get_logger().info('cell running')
 
     # --- time -----------------------------------------------------------------------
     def _on_step(self) -> None:
         """
-        Advance physics to real_time_factor x the wall time elapsed since the last sync.
+        Advance the physics to real_time_factor x the wall time since the last sync.
 
-        At factor 0: in ``fast_chunk`` s steps for most of the tick, which then returns so
-        that messages get served.
+        Samples on the way (:meth:`_sample`); at factor 0 in ``fast_chunk`` s steps. Each
+        tick steps for at most ``BUSY`` of its period, then returns so that messages get
+        served; a lag up to ``CATCH_UP`` s is made up over the next ticks.
         """
-        rtf = self.get_parameter('real_time_factor').value
-        period = 1.0 / self.get_parameter('step_rate').value
-        if rtf == 0.0:  # step for most of a tick, then let the executor serve messages
-            chunk = self.cell.world.steps_for(self.get_parameter('fast_chunk').value)
-            end = time.monotonic() + 0.8 * period
-            while time.monotonic() < end:
-                self.cell.step(chunk)
-            self._clock_pub.publish(ClockMsg(clock=to_time(self.cell.time)))
-            self._sample_joints()
-            self._resync()
-            return
-        target = self._sim0 + rtf * (time.monotonic() - self._wall0)
-        dt = self.cell.world.time_step
-        n = int((target - self.cell.time) / dt)
-        cap = max(1, int(2 * rtf * period / dt))  # at most two ticks' worth: no time jumps
-        if n > cap:
-            if not self._behind_warned:
-                self.get_logger().warn(f'physics cannot keep {rtf:g}x real time; running slower')
-                self._behind_warned = True
-            self._wall0, self._sim0 = time.monotonic(), self.cell.time + cap * dt
-            n = cap
+        self._collect_certification()
+        self._collect_image()
+        param = self.get_parameter
+        scaling = param('speed_scaling').value
+        if scaling != self.cell.speed_scaling:
+            self.cell.set_speed_scaling(scaling)
+        rtf, rate = param('real_time_factor').value, param('joint_state_rate').value
+        now = time.monotonic()
+        deadline = now + BUSY / param('step_rate').value
+        if rtf != self._rtf:  # a new factor paces from now on
+            self._rtf, self._wall0, self._sim0 = rtf, now, self.cell.time
+        if rtf == 0.0:
+            chunk = self.cell.world.steps_for(param('fast_chunk').value)
+            while time.monotonic() < deadline:
+                self._physics(chunk)
+                if time.monotonic() - self._sampled_at >= 1.0 / rate:
+                    self._sample()
+        else:
+            dt = self.cell.world.time_step
+            lag = self._sim0 + rtf * (now - self._wall0) - self.cell.time
+            if lag > rtf * CATCH_UP:
+                if not self._behind_warned:
+                    self.get_logger().warn(f'physics cannot keep {rtf:g}x real time; '
+                                           'running slower')
+                    self._behind_warned = True
+                self._wall0, self._sim0, lag = now, self.cell.time, 0.0
+            steps = int(lag / dt)
+            every = max(1, round(rtf / rate / dt))   # physics steps per sample
+            while steps > 0 and time.monotonic() < deadline:
+                n = min(steps, max(1, every - self._since_sample))
+                self._physics(n)
+                steps -= n
+                self._since_sample += n
+                if self._since_sample >= every:
+                    self._sample()
+        self._publish_clock()
+
+    def _physics(self, n: int) -> None:
+        """Advance ``n`` physics steps: the running push's first, then the cell's own."""
+        job = self._disturbance
+        while n > 0 and job is not None and job.steps is not None:
+            try:
+                next(job.steps)
+                n -= 1
+            except StopIteration as end:
+                self._end_disturbance(result=end.value)
+                job = None
+            except Exception as e:  # noqa: BLE001 - the service reports it, the world goes on
+                self._end_disturbance(error=e)
+                job = None
         if n > 0:
             self.cell.step(n)
-            self._clock_pub.publish(ClockMsg(clock=to_time(self.cell.time)))
-        self._sample_joints()
 
-    def _resync(self) -> None:
-        """Restart real-time pacing after a service advanced the physics by itself."""
-        self._wall0, self._sim0 = time.monotonic(), self.cell.time
+    def _stamp(self) -> Time:
+        """Return the cell clock now: the epoch (wall time at start) + the simulated time."""
+        sec, nanosec = divmod(self._epoch + round(self.cell.time * 1e9), NS)
+        return Time(sec=sec, nanosec=nanosec)
+
+    def _publish_clock(self) -> Time:
+        """Publish the cell clock on /clock when it moved; return it (for stamps)."""
+        stamp = self._stamp()
+        if self.cell.time != self._clocked:
+            self._clock_pub.publish(ClockMsg(clock=stamp))
+            self._clocked = self.cell.time
+        return stamp
 
     # --- outputs --------------------------------------------------------------------
-    def _stamp(self) -> Time:
-        """
-        Header stamps from the node's clock.
-
-        With use_sim_time the simulated time itself (the clock this node publishes), else
-        the wall clock.
-        """
-        if self.get_parameter('use_sim_time').value:
-            return to_time(self.cell.time)
-        return self.get_clock().now().to_msg()
-
-    def _late(self, stamp: Time) -> float:
-        """Return how long ago (s, node clock) ``stamp`` was; 0 for a zero stamp (now)."""
-        if stamp.sec == 0 and stamp.nanosec == 0:
-            return 0.0
-        return seconds(self._stamp()) - seconds(stamp)
-
     def _publish_model(self) -> None:
         """Publish ``robot_description`` and the static frames (both latched)."""
         self._description_pub.publish(String(data=self._model.text))
@@ -269,42 +323,32 @@ class SimNode(Node):
         self._tf_static_pub.publish(TFMessage(transforms=[
             transform_to_msg(parent, child, t, stamp) for parent, child, t in static]))
 
-    def _sample_joints(self) -> None:
-        """Keep the joint state (and the object pose) the physics is in now."""
+    def _sample(self) -> None:
+        """
+        Publish the physics' state now: joint states, /tf, the speed scaling.
+
+        The trajectory controller then gives its feedback and checks its goal. /tf goes out
+        once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps).
+        """
+        self._since_sample, self._sampled_at = 0, time.monotonic()
+        stamp = self._publish_clock()
         js = self.cell.joint_state()
         msg = JointState(name=list(js.names), position=js.positions.tolist(),
                          velocity=js.velocities.tolist(), effort=js.efforts.tolist())
-        msg.header.stamp = self._stamp()
-        obj = self.cell.object
-        self._sample = msg, None if obj is None else frame_pose(self.cell.world, obj)
+        msg.header.stamp = stamp
+        self._joint_pub.publish(msg)
+        if stamp != self._tf_stamp:
+            self._tf_pub.publish(self._tf_of(msg))
+            self._tf_stamp = stamp
+        self._speed_pub.publish(Float64(data=self.cell.speed_scaling))
+        self.controller.update()
 
-    def _publish_joints(self, period: float) -> None:
-        """
-        Publish the latest joint state every ``period`` s (wall) until stopped, and its /tf.
-
-        The joint states are the heartbeat (re-sent while a service runs the physics); /tf
-        goes out once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps).
-        """
-        sent = None
-        while not self._stop.wait(period):
-            sample = self._sample
-            if sample is None:
-                continue
-            msg, t_wo = sample
-            try:
-                self._joint_pub.publish(msg)
-                stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-                if stamp != sent:
-                    self._tf_pub.publish(self._tf_of(msg, t_wo))
-                    sent = stamp
-            except Exception:  # noqa: BLE001 - the heartbeat must outlive a bad sample
-                self.get_logger().error(f'joint states / tf: {traceback.format_exc()}')
-
-    def _tf_of(self, msg: JointState, t_wo: np.ndarray | None) -> TFMessage:
+    def _tf_of(self, msg: JointState) -> TFMessage:
         """Build the /tf of a sample: the moving joints, and world -> object if there is one."""
         moving = self._model.joint_transforms(dict(zip(msg.name, msg.position, strict=True)))
-        if t_wo is not None:
-            moving.append((self._frames['world'], self._frames['object'], t_wo))
+        if self.cell.object is not None:
+            moving.append((self._frames['world'], self._frames['object'],
+                           frame_pose(self.cell.world, self.cell.object)))
         return TFMessage(transforms=[transform_to_msg(parent, child, t, msg.header.stamp)
                                      for parent, child, t in moving])
 
@@ -315,41 +359,46 @@ class SimNode(Node):
             parts.append(frame_pose(self.cell.world, self.cell.object).ravel())
         return np.concatenate(parts)
 
-    def _publish_camera(self) -> None:
-        stamp = self._stamp()
-        scene = self._scene()
-        if (self._frame is None or self._frame[0].shape != scene.shape
-                or np.abs(self._frame[0] - scene).max() > SCENE_TOL):  # render what changed
-            self._frame = (scene, image_to_msg(self.cell.camera_image(),
-                                               frame_id=self._frames['camera']))
+    def _publish_image(self, stamp: Time) -> None:
         msg = self._frame[1]
         msg.header.stamp = stamp
         self._image_pub.publish(msg)
         self._info.header.stamp = stamp
         self._info_pub.publish(self._info)
 
-    # --- commands -------------------------------------------------------------------
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
-        try:
-            # from its stamp: the client times its wait from there, not from the delivery
-            late = self._late(msg.header.stamp)
-            if abs(late) > CLOCK_MISMATCH:
-                raise ValueError(f'stamped {-late:.0f} s from this node\'s clock: run every '
-                                 'node with the same use_sim_time')
-            if late > 0.1:
-                self.get_logger().info(f'joint trajectory arrived {late:.2f} s after its '
-                                       'stamp: played from the stamp')
-            times, pos = trajectory_from_msg(msg, self.cell.arm.joint_positions(), late)
-            self.cell.follow_trajectory(kinematics.JOINT_NAMES, times, pos)
-        except ValueError as e:
-            self.get_logger().warn(f'rejected joint trajectory: {e}')
+    def _collect_image(self) -> None:
+        """Publish a frame the camera process has drawn, stamped when its scene was sampled."""
+        done = self._camera.poll() if self._camera is not None else None
+        if done is not None:
+            (scene, stamp), rgb = done
+            self._frame = (scene, image_to_msg(rgb, frame_id=self._frames['camera']))
+            self._publish_image(stamp)
 
+    def _publish_camera(self) -> None:
+        """
+        The camera's tick: a moved scene goes to the camera process to be drawn (published
+        when done); an unchanged one is published again, stamped now.
+        """
+        scene = self._scene()
+        stamp = self._publish_clock()
+        if (self._frame is not None and self._frame[0].shape == scene.shape
+                and np.abs(self._frame[0] - scene).max() <= SCENE_TOL):
+            self._publish_image(stamp)      # the view has not changed
+        elif not self._camera.busy:         # else the camera is still drawing the last one
+            obj = self.cell.object
+            self._camera.submit(self.cell.joint_state().positions,
+                                None if obj is None else frame_pose(self.cell.world, obj),
+                                (scene, stamp))
+
+    # --- commands -------------------------------------------------------------------
     def _on_gripper(self, msg: GripperCommand) -> None:
         try:
             params = GripperParams(msg.p1, msg.p2, msg.q, msg.r)
             params.validate()
-            if not math.isfinite(msg.max_effort):
-                raise ValueError(f'max_effort is not finite: {msg.max_effort}')
+            limit = self.cell.spec.max_effort
+            if not (math.isfinite(msg.max_effort) and msg.max_effort <= limit):
+                raise ValueError(f'max_effort must be finite and at most the motors\' '
+                                 f'{limit:g} N (0: that limit), got {msg.max_effort:.4g} N')
             self.cell.command_gripper(params, msg.max_effort if msg.max_effort > 0 else None)
             self._applied_pub.publish(Header(stamp=self._stamp(),
                                              frame_id=self._frames['gripper']))
@@ -360,13 +409,12 @@ class SimNode(Node):
     def _on_spawn(self, req: SpawnObject.Request,
                   res: SpawnObject.Response) -> SpawnObject.Response:
         def work() -> str:
-            if req.reset_robot:
-                self.cell.reset()
             if req.shape and req.polygon.points:
                 raise ValueError('give a shape or a polygon, not both')
             if req.shape:
                 poly, name = shapes.get(req.shape), req.shape
             elif req.polygon.points:
+                fp_polygon.check_vertex_count(len(req.polygon.points))   # before any work
                 poly = fp_polygon.as_polygon(msg_to_polygon(req.polygon))
                 name = f'polygon_{polygon_key(poly)[:8]}'
             else:
@@ -377,13 +425,21 @@ class SimNode(Node):
                     raise ValueError(f'pose is not finite: x={req.x} y={req.y} yaw={req.yaw}')
                 self._check_on_table(req.x, req.y)
                 pose = (req.x, req.y, req.yaw)
+            if self._disturbance is not None and self._disturbance.steps is not None:
+                # a push of the object replaced ends (a certification has its snapshot)
+                self._end_disturbance(error=ValueError('the object was replaced (sim/spawn_'
+                                                       'object) during the push'))
+            if req.reset_robot:
+                self.cell.reset()
             self.cell.spawn_object(poly, pose, np.random.default_rng(req.seed))
+            if self._camera is not None:
+                self._camera.set_object(poly)
             pose = self.cell.object_world_pose()
             res.object_name, res.polygon = name, polygon_to_msg(poly)
             res.x, res.y, res.yaw = (float(v) for v in pose)
             self._object_pub.publish(String(data=name))
             return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
-        return self._serve('sim/spawn_object', work, res)
+        return serve(self, 'sim/spawn_object', work, res)
 
     def _lifted_by(self) -> float:
         """Height (m) of the object's base above the table top."""
@@ -399,10 +455,14 @@ class SimNode(Node):
                              f'(x in [{cx - sx / 2:.2f}, {cx + sx / 2:.2f}], '
                              f'y in [{cy - sy / 2:.2f}, {cy + sy / 2:.2f}] m)')
 
-    def _on_disturb(self, req: Disturb.Request, res: Disturb.Response) -> Disturb.Response:
-        def work() -> str:
+    async def _on_disturb(self, req: Disturb.Request,
+                          res: Disturb.Response) -> Disturb.Response:
+        async def work() -> str:
+            # the whole request is checked before anything runs
+            if self._disturbance is not None:
+                raise ValueError('another sim/disturb request is running: one at a time')
             if req.certify:
-                return certify()
+                return await certify()
             dur = req.duration
             if not (math.isfinite(dur) and 0.0 < dur <= 60.0):
                 raise ValueError(f'duration must be in (0, 60] s, got {dur}')
@@ -418,7 +478,8 @@ class SimNode(Node):
                 self._check_grasped()
                 push = random_push(np.random.default_rng(req.seed), (lo, hi))
             res.force = float(np.linalg.norm(push.force))
-            res.displacement, res.rotation = self.cell.push(push, dur)
+            res.displacement, res.rotation = await self._disturb(
+                steps=self.cell.push_steps(push, dur))
             d = self.cell.cfg['disturbance']
             res.held = bool(res.displacement < float(d['threshold_position'])
                             and res.rotation < float(d['threshold_angle'])
@@ -433,18 +494,46 @@ class SimNode(Node):
                                  f'({v.x}, {v.y})')
             return out
 
-        def certify() -> str:
+        async def certify() -> str:
             self._check_grasped()
-            c = self.cell.certify(tuple(req.seed_sequence) or req.seed)
+            c = await self._disturb(work=self._worker.submit(
+                self.cell.certification(tuple(req.seed_sequence) or req.seed)))
             res.held, res.form_closure = bool(c.certified), bool(c.form_closure)
             res.force = float(self.cell.cfg['certification']['force'])
             res.displacement = max((p.displacement for p in c.pushes), default=0.0)
             res.rotation = max((p.rotation for p in c.pushes), default=0.0)
+            res.push_forces = [Vector3(x=p.force[0], y=p.force[1]) for p in c.pushes]
+            res.push_offsets = [Vector3(x=p.offset[0], y=p.offset[1]) for p in c.pushes]
+            res.push_displacements = [float(p.displacement) for p in c.pushes]
+            res.push_rotations = [float(p.rotation) for p in c.pushes]
+            res.push_held = [bool(p.held) for p in c.pushes]
             return (f'certified={c.certified}: form closure {c.form_closure}, '
                     f'{len(c.pushes)} of 2 pushes of {res.force:g} N without friction, '
                     f'moved up to {1e3 * res.displacement:.2f} mm, '
                     f'{math.degrees(res.rotation):.2f} deg')
-        return self._serve('sim/disturb', work, res)
+        return await serve_async(self, 'sim/disturb', work, res)
+
+    async def _disturb(self, steps: Generator[None, None, Any] | None = None,
+                       work: WorkFuture | None = None) -> Any:
+        """Run a push in the physics loop, or await a certification; return its value."""
+        job = _Disturbance(Future(executor=self.executor), steps, work)
+        self._disturbance = job
+        return await job.done
+
+    def _end_disturbance(self, result: Any = None, error: BaseException | None = None) -> None:
+        """Complete the running disturbance (on the executor thread)."""
+        job, self._disturbance = self._disturbance, None
+        if error is not None:
+            job.done.set_exception(error)
+        else:
+            job.done.set_result(result)
+
+    def _collect_certification(self) -> None:
+        """Hand a certification finished on the worker thread to its service callback."""
+        job = self._disturbance
+        if job is not None and job.work is not None and job.work.done():
+            error = job.work.exception()
+            self._end_disturbance(None if error else job.work.result(), error)
 
     def _on_grasp_state(self, req: GraspState.Request,
                         res: GraspState.Response) -> GraspState.Response:
@@ -456,7 +545,7 @@ class SimNode(Node):
             res.x, res.y, res.gamma = (float(v) for v in pose)
             res.height, res.q = height, q
             return f'{sum(contacts)} of 4 pins touch the object'
-        return self._serve('sim/grasp_state', work, res)
+        return serve(self, 'sim/grasp_state', work, res)
 
     def _check_grasped(self) -> None:
         """Raise ValueError unless an object is lifted in the gripper."""
@@ -467,17 +556,12 @@ class SimNode(Node):
             raise ValueError(f'nothing is grasped: the object is {1e3 * lift:.1f} mm '
                              'above the table')
 
-    def _serve(self, name: str, work: Callable[[], str], res: Any) -> Any:
-        """Run a request (``fourpin_ros.node.serve``); then resync the physics clock."""
-        serve(self, name, work, res)
-        self._sample_joints()
-        self._resync()
-        return res
-
     def destroy_node(self) -> None:
-        """Stop the joint states, release the physics client with the node."""
-        self._stop.set()
-        self._heartbeat.join(1.0)
+        """Finish a running certification, release the physics clients with the node."""
+        self._worker.shutdown(wait=True, cancel_futures=True)
+        if self._camera is not None:
+            self._camera.close()
+        self.controller.destroy()
         self.cell.close()
         super().destroy_node()
 

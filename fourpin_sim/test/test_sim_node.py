@@ -7,16 +7,36 @@ every wait is bounded and the node is always stopped.
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
-from fourpin_ros.conversions import msg_to_image, msg_to_polygon, polygon_to_msg
-from fourpin_ros.processes import ClientGraph
+import rclpy
+from action_msgs.msg import GoalStatus
+from builtin_interfaces.msg import Duration
+from fourpin_ros.conversions import (
+    msg_to_image,
+    msg_to_polygon,
+    polygon_to_msg,
+    seconds,
+    to_duration,
+    to_time,
+)
+from fourpin_ros.processes import ClientGraph, spin_until_done
+from fourpin_sim.sim_node import SimNode
+from fourpin_sim.trajectory_controller import trajectory_from_msg
 from geometry_msgs.msg import Vector3
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from control_msgs.action import FollowJointTrajectory
 from fourpin import config, kinematics
 from fourpin import polygon as fp_polygon
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
@@ -24,9 +44,13 @@ from fourpin.gripper import default_spec, params_from_joints
 from fourpin.vision.camera import CameraModel
 from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
+from tf2_msgs.msg import TFMessage
 
 DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '100')) % 232
 CAMERA_RATE = 10.0  # Hz
+JOINT_RATE = 50.0  # Hz, the default joint_state_rate
+FJT = '/scaled_joint_trajectory_controller/follow_joint_trajectory'
+Result = FollowJointTrajectory.Result
 
 
 class Graph(ClientGraph):
@@ -40,16 +64,60 @@ class Graph(ClientGraph):
                                  qos_profile_sensor_data)
         node.create_subscription(CameraInfo, '/camera/camera_info', self.infos.append,
                                  qos_profile_sensor_data)
-        node.create_subscription(JointState, '/joint_states', self.joints.append, 10)
+        node.create_subscription(JointState, '/joint_states', self.joints.append, 1000)
+        self.clocks, self.tfs, self.speeds = [], [], []
+        node.create_subscription(Clock, '/clock', self.clocks.append, 1000)
+        node.create_subscription(TFMessage, '/tf', self.tfs.append, 1000)
+        node.create_subscription(Float64, '/speed_scaling_state_broadcaster/speed_scaling',
+                                 self.speeds.append, 10)
         self.trajectory = node.create_publisher(
             JointTrajectory, '/scaled_joint_trajectory_controller/joint_trajectory', 10)
         self.gripper = node.create_publisher(GripperCommand, '/fourpin_gripper/command', 10)
+        self.fjt = ActionClient(node, FollowJointTrajectory, FJT)
 
     def joint_positions(self, names):
         """Latest positions of the named joints."""
         msg = self.joints[-1]
         pos = dict(zip(msg.name, msg.position, strict=True))
         return np.array([pos[n] for n in names])
+
+    def arm(self):
+        """Latest (cell time s, arm positions (6,) rad, arm velocities (6,) rad/s)."""
+        msg = self.joints[-1]
+        return seconds(msg.header.stamp), np.array(msg.position[:6]), np.array(msg.velocity[:6])
+
+    def start_goal(self, goal, feedback=None):
+        """Send a FollowJointTrajectory goal; return its accepted goal handle."""
+        assert self.fjt.wait_for_server(timeout_sec=30.0), f'{FJT} not served'
+        sent = self.fjt.send_goal_async(goal, feedback_callback=feedback)
+        assert spin_until_done(self.executor, sent, 30.0, self.procs.check)
+        handle = sent.result()
+        assert handle.accepted
+        return handle
+
+    def result(self, handle, timeout=30.0):
+        """Wait for a goal's end: (status, result)."""
+        done = handle.get_result_async()
+        assert spin_until_done(self.executor, done, timeout, self.procs.check), 'no result'
+        return done.result().status, done.result().result
+
+    def set_parameter(self, name, value):
+        """Set one of sim_node's double parameters at run time."""
+        res = self.call(SetParameters, '/sim_node/set_parameters', SetParameters.Request(
+            parameters=[Parameter(name=name, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=value))]))
+        assert res.results[0].successful, res.results[0].reason
+
+
+def _goal(names, positions, duration, stamp=None):
+    """Build a FollowJointTrajectory goal: one point at ``duration`` s."""
+    goal = FollowJointTrajectory.Goal()
+    goal.trajectory.joint_names = list(names)
+    goal.trajectory.points.append(JointTrajectoryPoint(
+        positions=[float(v) for v in positions], time_from_start=to_duration(duration)))
+    if stamp is not None:
+        goal.trajectory.header.stamp = stamp
+    return goal
 
 
 @pytest.fixture(scope='module')
@@ -215,19 +283,234 @@ def test_bad_exact_pushes_are_refused(graph, request_fields, reason):
 
 def test_a_late_trajectory_keeps_the_end_time_of_its_stamp():
     """Played from its stamp: the points already past go, the last one keeps its time."""
-    from fourpin_sim.sim_node import trajectory_from_msg
-
     msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
     for t, q in ((1, 0.5), (2, 1.0)):
         msg.points.append(JointTrajectoryPoint(positions=[q] * 6))
         msg.points[-1].time_from_start.sec = t
     now = np.zeros(6)
-    times, pos = trajectory_from_msg(msg, now, 0.3)       # 0.3 s late: ends 1.7 s from now
-    np.testing.assert_allclose(times, [0.0, 0.7, 1.7])
-    np.testing.assert_allclose(pos[:, 0], [0.0, 0.5, 1.0])
-    times, pos = trajectory_from_msg(msg, now, 1.5)       # past the first point: it goes
-    np.testing.assert_allclose(times, [0.0, 0.5])
-    times, _ = trajectory_from_msg(msg, now, 5.0)         # past its end: the driver's speed
-    assert times[-1] == pytest.approx(1.0 / kinematics.MAX_VELOCITY)
-    times, _ = trajectory_from_msg(msg, now, -0.5)        # stamped later: it waits
-    np.testing.assert_allclose(times, [0.0, 1.5, 2.5])
+    traj = trajectory_from_msg(msg, now, 0.3)             # 0.3 s late: ends 1.7 s from now
+    np.testing.assert_allclose(traj.times, [0.0, 0.7, 1.7])
+    np.testing.assert_allclose(traj.positions[:, 0], [0.0, 0.5, 1.0])
+    traj = trajectory_from_msg(msg, now, 1.5)             # past the first point: it goes
+    np.testing.assert_allclose(traj.times, [0.0, 0.5])
+    traj = trajectory_from_msg(msg, now, 5.0)             # past its end: the driver's speed
+    assert traj.duration == pytest.approx(1.0 / kinematics.MAX_VELOCITY)
+    traj = trajectory_from_msg(msg, now, -0.5)            # stamped later: it waits
+    np.testing.assert_allclose(traj.times, [0.0, 1.5, 2.5])
+
+
+def test_the_camera_defaults_are_config_camera_yamls():
+    """sim_node.yaml's camera_width, camera_height, camera_fov repeat config/camera.yaml."""
+    import yaml
+    from ament_index_python.packages import get_package_share_directory
+
+    path = os.path.join(get_package_share_directory('fourpin_sim'), 'config', 'sim_node.yaml')
+    with open(path) as f:
+        params = yaml.safe_load(f)['/**']['ros__parameters']
+    cam = CameraModel.from_config()
+    assert (params['camera_width'], params['camera_height']) == (cam.width, cam.height)
+    assert params['camera_fov'] == pytest.approx(cam.fov, abs=1e-12)
+
+
+# --- real time: one clock, the UR driver's action, a world that keeps moving ---------
+def test_clock_starts_near_wall_time_and_every_stamp_is_on_it(graph):
+    """/clock counts from the wall time at start; joint states are stamped with it."""
+    graph.clocks.clear()
+    graph.joints.clear()
+    graph.spin_until(lambda: len(graph.joints) >= 20 and len(graph.clocks) >= 20, 10.0)
+    behind = time.time() - seconds(graph.clocks[-1].clock)    # not from 0: the wall time
+    assert -1.0 < behind < 30.0, behind                      # (a lag under load)
+    ticks = {(c.clock.sec, c.clock.nanosec) for c in graph.clocks}
+    stamps = [(j.header.stamp.sec, j.header.stamp.nanosec) for j in graph.joints[2:-2]]
+    assert np.all(np.diff([seconds(j.header.stamp) for j in graph.joints]) > 0)
+    assert stamps and set(stamps) <= ticks
+
+
+def test_speed_scaling_is_published_and_set_at_run_time(graph):
+    """speed_scaling_state_broadcaster/speed_scaling: the fraction, as the parameter."""
+    assert graph.spin_until(lambda: graph.speeds, 10.0)
+    assert graph.speeds[-1].data == 1.0
+    graph.set_parameter('speed_scaling', 0.5)
+    try:
+        graph.speeds.clear()
+        assert graph.spin_until(lambda: graph.speeds and graph.speeds[-1].data == 0.5, 10.0)
+    finally:
+        graph.set_parameter('speed_scaling', 1.0)
+    assert graph.spin_until(lambda: graph.speeds[-1].data == 1.0, 10.0)
+
+
+def test_a_follow_joint_trajectory_goal_succeeds_at_its_target(graph):
+    """The UR driver's action: feedback on the way, SUCCEEDED with the arm at the target."""
+    _, start, _ = graph.arm()
+    target = start + np.array([0.15, -0.1, 0.1, 0.0, 0.0, -0.2])
+    feedback = []
+    handle = graph.start_goal(_goal(kinematics.JOINT_NAMES, target, 1.0),
+                              lambda msg: feedback.append(msg.feedback))
+    status, result = graph.result(handle)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_string
+    assert result.error_code == Result.SUCCESSFUL
+    np.testing.assert_allclose(graph.arm()[1], target, atol=0.011)
+    assert len(feedback) > 10 and list(feedback[-1].joint_names) == list(kinematics.JOINT_NAMES)
+    np.testing.assert_allclose(feedback[-1].desired.positions, target, atol=1e-9)
+    np.testing.assert_allclose(np.subtract(feedback[-1].desired.positions,
+                                           feedback[-1].actual.positions),
+                               feedback[-1].error.positions, atol=1e-12)
+
+
+@pytest.mark.parametrize('case, code, words', [
+    ('duplicate', Result.INVALID_JOINTS, 'repeats shoulder_pan_joint'),
+    ('missing', Result.INVALID_JOINTS, 'lacks wrist_3_joint'),
+    ('ahead', Result.OLD_HEADER_TIMESTAMP, 's ahead of the controller\'s clock'),
+])
+def test_an_invalid_goal_is_aborted_and_the_arm_stays(graph, case, code, words):
+    """Checked whole before anything moves: ABORTED, the error code, the field named."""
+    assert graph.spin_until(lambda: np.abs(graph.arm()[2]).max() < 1e-4, 10.0)  # at rest
+    _, start, _ = graph.arm()
+    names, target, stamp = list(kinematics.JOINT_NAMES), start + 0.2, None
+    if case == 'duplicate':
+        names[-1] = names[0]
+    elif case == 'missing':
+        names, target = names[:5], target[:5]
+    else:
+        stamp = to_time(seconds(graph.joints[-1].header.stamp) + 100.0)
+    status, result = graph.result(graph.start_goal(_goal(names, target, 1.0, stamp)))
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.error_code == code and words in result.error_string, result.error_string
+    graph.spin_until(lambda: False, 0.5)
+    np.testing.assert_allclose(graph.arm()[1], start, atol=1e-3)       # untouched
+
+
+def test_a_cancel_stops_the_arm_for_real(graph):
+    """Cancelled mid-motion: at rest within 0.5 s of cell time, CANCELED stating the stop."""
+    _, start, _ = graph.arm()
+    handle = graph.start_goal(_goal(kinematics.JOINT_NAMES, start + np.array(
+        [0.8, -0.4, 0.0, 0.0, 0.0, 0.8]), 1.6))
+    assert graph.spin_until(lambda: np.abs(graph.arm()[2]).max() > 0.3, 10.0), 'no motion'
+    cancelled_at = graph.arm()[0]
+    handle.cancel_goal_async()
+    status, result = graph.result(handle)
+    assert status == GoalStatus.STATUS_CANCELED, result.error_string
+    assert 'stopped' in result.error_string and 'measured joint speed' in result.error_string
+    at_rest = [seconds(j.header.stamp) for j in graph.joints
+               if seconds(j.header.stamp) > cancelled_at and np.abs(j.velocity[:6]).max() < 0.02]
+    assert at_rest and at_rest[0] - cancelled_at < 0.5
+    graph.spin_until(lambda: False, 0.3)
+    assert np.abs(graph.arm()[2]).max() < 0.02                          # and stays there
+
+
+def test_a_new_goal_or_a_topic_trajectory_preempts_a_goal(graph):
+    """As the joint_trajectory_controller: the running goal ends ABORTED, saying so."""
+    _, start, _ = graph.arm()
+    first = graph.start_goal(_goal(kinematics.JOINT_NAMES, start + 0.3, 3.0))
+    graph.spin_until(lambda: False, 0.3)
+    second = graph.start_goal(_goal(kinematics.JOINT_NAMES, start - 0.1, 3.0))
+    status, result = graph.result(first)
+    assert status == GoalStatus.STATUS_ABORTED and 'preempted by a new goal' in \
+        result.error_string, result.error_string
+    msg = JointTrajectory(joint_names=list(kinematics.JOINT_NAMES))
+    msg.points.append(JointTrajectoryPoint(positions=start.tolist(),
+                                           time_from_start=Duration(sec=1)))
+    graph.trajectory.publish(msg)
+    status, result = graph.result(second)
+    assert status == GoalStatus.STATUS_ABORTED, result.error_string
+    assert 'preempted by a trajectory on scaled_joint_trajectory_controller/joint_trajectory' \
+        in result.error_string
+    assert graph.spin_until(lambda: np.abs(graph.arm()[1] - start).max() < 0.01, 10.0)
+
+
+def test_the_world_keeps_moving_during_a_push(graph):
+    """An exact push of 2 s runs in the physics loop: fresh joint states and /tf meanwhile."""
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        shape='cube', x=0.45, y=0.05, yaw=0.3))
+    assert res.success, res.message
+    graph.joints.clear()
+    graph.tfs.clear()
+    t0 = time.monotonic()
+    push = graph.call(Disturb, '/sim/disturb', Disturb.Request(
+        exact=True, duration=2.0, force_vector=Vector3(x=3.0)))
+    wall = time.monotonic() - t0
+    assert push.success and push.displacement > 1e-3, push.message
+    settle = config.load('sim')['disturbance']['settle_time']
+    assert wall > 0.9 * (2.0 + settle)              # in real time, not all at once
+    stamps = [seconds(j.header.stamp) for j in graph.joints]
+    assert np.all(np.diff(stamps) > 0)
+    assert len(stamps) >= 0.8 * JOINT_RATE * wall, (len(stamps), wall)
+    assert len(graph.tfs) >= 0.8 * JOINT_RATE * wall, (len(graph.tfs), wall)
+
+
+def test_a_spawn_during_a_push_ends_the_push(graph):
+    """The object the push acts on is replaced: the push's reply says so, the spawn works."""
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        shape='cube', x=0.45, y=0.05, yaw=0.3))
+    assert res.success, res.message
+    client = graph.node.create_client(Disturb, '/sim/disturb')
+    assert client.wait_for_service(timeout_sec=10.0)
+    push = client.call_async(Disturb.Request(exact=True, duration=5.0,
+                                             force_vector=Vector3(x=0.1)))
+    graph.spin_until(lambda: False, 0.5)
+    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+        shape='H', seed=2, random_pose=True))
+    assert res.success, res.message
+    assert spin_until_done(graph.executor, push, 10.0)
+    assert not push.result().success and 'replaced' in push.result().message
+    graph.node.destroy_client(client)
+
+
+def test_a_certification_runs_beside_the_world_and_answers_every_push(monkeypatch):
+    """
+    Certify runs on the worker thread while the world steps; the reply has every push.
+
+    The verdict is GraspCell.certify's for the grasp as the request found it (an
+    in-process node, in its own namespace).
+    """
+    rclpy.init(args=['--ros-args', '-r', '__ns:=/inproc', '-p', 'camera_rate:=0.0'])
+    node = None
+    try:
+        node = SimNode()
+        monkeypatch.setattr(node, '_check_grasped', lambda: None)   # no lift needed here
+        twins = []                  # the same grasp, read when the request came, again
+        certification = node.cell.certification
+        monkeypatch.setattr(node.cell, 'certification', lambda seed: (
+            twins.append(certification(seed)), certification(seed))[1])
+        client = node.create_client(Disturb, 'sim/disturb')
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        t0 = node.cell.time
+        future = client.call_async(Disturb.Request(certify=True, seed=5))
+        assert spin_until_done(executor, future, 60.0), 'no reply'
+        res = future.result()
+        assert res.success, res.message
+        assert node.cell.time > t0 + 0.05                  # the world kept stepping
+        expected = twins[0]()                              # here, on the executor's thread
+        assert res.held == expected.certified and res.form_closure == expected.form_closure
+        pushes = expected.pushes
+        assert [(f.x, f.y) for f in res.push_forces] == [p.force for p in pushes]
+        assert [(o.x, o.y) for o in res.push_offsets] == [p.offset for p in pushes]
+        assert list(res.push_displacements) == [p.displacement for p in pushes]
+        assert list(res.push_rotations) == [p.rotation for p in pushes]
+        assert list(res.push_held) == [p.held for p in pushes]
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_camera_of_other_intrinsics(graph):
+    """camera_width, camera_height, camera_fov: 640x480 images with their camera_info."""
+    infos, images = [], []
+    graph.node.create_subscription(CameraInfo, '/wide/camera/camera_info', infos.append,
+                                   qos_profile_sensor_data)
+    graph.node.create_subscription(Image, '/wide/camera/image_raw', images.append,
+                                   qos_profile_sensor_data)
+    graph.procs.start('fourpin_sim', 'sim_node', [
+        '-r', '__ns:=/wide', '-p', 'camera_width:=640', '-p', 'camera_height:=480',
+        '-p', 'camera_fov:=1.0', '-p', 'camera_rate:=2.0'],
+        name='wide')
+    try:
+        assert graph.spin_until(lambda: infos and images, 90.0), 'no 640x480 camera'
+    finally:
+        graph.procs.kill('wide')
+    cam = CameraModel(640, 480, 1.0, CameraModel.from_config().view_distance)
+    assert (infos[-1].width, infos[-1].height) == (640, 480)
+    np.testing.assert_allclose(np.reshape(infos[-1].k, (3, 3)), cam.K)
+    assert msg_to_image(images[-1]).shape == (480, 640, 3)

@@ -197,6 +197,28 @@ class Trajectory:
         duration = max(np.abs(goal - start).max() / min(speed, MAX_VELOCITY), 1e-3)
         return cls(np.array([0.0, duration]), np.stack([start, goal]))
 
+    @classmethod
+    def stopping(cls, q: np.ndarray, v: np.ndarray, max_acceleration: float,
+                 resolution: float = 0.01) -> Trajectory:
+        """Stop from joint angles ``q`` (6,) rad moving at ``v`` (6,) rad/s: every joint
+        decelerates uniformly and all come to rest together, in ``max |v| / max_acceleration``
+        s (so no joint decelerates faster than ``max_acceleration`` rad/s^2 and the joints
+        keep the direction they were moving in), then hold there. Points from ``q`` at t = 0
+        every about ``resolution`` s of the parabola (the trajectory interpolates linearly
+        between them); ``v`` is capped at the UR speed limit and the stopping point at the
+        joint limits. At rest (``v`` = 0): a hold at ``q``."""
+        q = np.asarray(q, float)
+        v = np.clip(np.asarray(v, float), -MAX_VELOCITY, MAX_VELOCITY)
+        if not max_acceleration > 0:
+            raise ValueError(f"max_acceleration must be positive, got {max_acceleration}")
+        stop = float(np.abs(v).max()) / max_acceleration
+        if stop == 0.0:
+            return cls(np.zeros(1), q[None])
+        # from q at t = 0 (a first point later would be held until then: a jump)
+        t = np.linspace(0.0, stop, int(np.ceil(stop / resolution)) + 1)
+        pos = q + v * (t - t * t / (2 * stop))[:, None]    # v(t) = v (1 - t / stop)
+        return cls(t, np.clip(pos, -LIMITS, LIMITS))
+
     @property
     def duration(self) -> float:
         """Time of the last point, s."""
@@ -205,6 +227,16 @@ class Trajectory:
     def sample(self, t: float) -> np.ndarray:
         """Joint positions (6,) at time ``t`` s after the start."""
         return np.array([np.interp(t, self.times, self.positions[:, j]) for j in range(6)])
+
+    def velocity(self, t: float) -> np.ndarray:
+        """Joint velocities (6,) rad/s at time ``t`` s after the start: the slope of the
+        segment there (0 before the first point and after the last, which :meth:`sample`
+        holds)."""
+        k = int(np.searchsorted(self.times, t, side="right"))
+        if k == 0 or k == len(self.times):
+            return np.zeros(6)
+        return ((self.positions[k] - self.positions[k - 1])
+                / (self.times[k] - self.times[k - 1]))
 
     def velocity_ok(self, start: np.ndarray) -> bool:
         """True when no segment (including the one from ``start``) exceeds 180 deg/s."""

@@ -98,6 +98,9 @@ class Cell(Protocol):
     def stage(self, name: str) -> None:
         """The sequence enters stage ``name`` (feedback; may raise to cancel the trial)."""
 
+    def stop_arm(self) -> str:
+        """Stop the arm where it is, decelerating within its limits; what was measured."""
+
 
 @dataclass(frozen=True)
 class GraspOutcome:
@@ -167,6 +170,7 @@ class GraspSequence:
         # {G} above the top face while grasping: pins' tips pin_tip_clearance over the table
         self.grasp_depth = (float(self.cfg["grasp"]["pin_tip_clearance"])
                             + self.spec.pin_length - self.top)
+        self.grasp_pose: np.ndarray | None = None   # T_WG of the last close, once approached
 
     # ------------------------------------------------------------------ motion
     def move(self, t_wg: np.ndarray, straight: bool = False, settle: float = 0.3) -> float:
@@ -236,7 +240,11 @@ class GraspSequence:
         params, pose, t_grasp = self.nearest_symmetric(params, pose, frame)
         self.cell.stage("approach")
         self.cell.command_gripper(open_params(params.p1, params.p2, params.r, self.spec))
+        self.grasp_pose = t_grasp
         err = self.move(translation(0, 0, float(g["approach_height"])) @ t_grasp)
+        if err > float(g["pregrasp_tolerance"]):   # stalled on the way: do not descend
+            raise ValueError(f"the arm stopped {err * 1000:.1f} mm short of the pre-grasp "
+                             "pose: not descending onto the object")
         self.move(t_grasp, straight=True)
         self.cell.stage("close")
         self.cell.command_gripper(GripperParams(params.p1, params.p2, self.spec.ranges["q"][0],
@@ -258,8 +266,6 @@ class GraspSequence:
                "not all pins touch the object" + ("" if lift else " (not lifted)")
                if not all(contacts) else
                "object did not follow the lift" if not lifted else "object slipped in the hand")
-        if err > 0.002:
-            msg += f" (arm reached the pre-grasp within {err * 1000:.1f} mm only)"
         return GraspOutcome(success, tuple(float(v) for v in params.as_array()),
                             tuple(float(v) for v in pose), tuple(contacts), lifted, in_hand,
                             float(q_meas), tuple(float(v) for v in closed), drift, msg)
@@ -273,6 +279,36 @@ class GraspSequence:
         self.cell.wait(float(g["close_time"]))
         self.move(translation(0, 0, float(g["approach_height"])) @ self.cell.gripper_pose(),
                   straight=True)
+
+    def make_safe(self) -> str:
+        """After a failed or canceled trial, leave the cell in a known state: the arm
+        stopped; an object held above the table lowered back to where it was grasped; the
+        palms opened; {G} back at the pre-grasp pose (``grasp.approach_height`` above the
+        grasp), or where it is when the trial never approached. Returns what was done."""
+        done = [self.cell.stop_arm()]
+        g = self.cfg["grasp"]
+        if self.grasp_pose is not None:
+            try:
+                contacts = self.cell.touch()[0]
+            except ValueError:                # no object in the cell
+                contacts = ()
+            up = float(self.cell.gripper_pose()[2, 3] - self.grasp_pose[2, 3])
+            if any(contacts) and up > 0.005:  # held above the table: put it back down
+                self.move(self.grasp_pose, straight=True)
+                done.append(f"object lowered {up * 1000:.0f} mm to the table")
+        try:
+            p = self.cell.commanded()
+        except ValueError:                    # never commanded: the palms are as they were
+            p = None
+        if p is not None:
+            self.cell.command_gripper(open_params(p.p1, p.p2, p.r, self.spec))
+            self.cell.wait(float(g["close_time"]))
+            done.append("gripper opened")
+        if self.grasp_pose is not None:
+            self.move(translation(0, 0, float(g["approach_height"])) @ self.grasp_pose,
+                      straight=True)
+            done.append("retreated to the pre-grasp pose")
+        return "; ".join(done)
 
     # ------------------------------------------------------------------ the trial
     def trial(self, index: int, k: int, seed: int, force: float,

@@ -110,8 +110,8 @@ def send_goal(args: argparse.Namespace) -> int:
             if not handle.accepted:
                 print("Goal was rejected.")
                 return 0
+            result = handle.get_result_async()   # before the line a Ctrl-C may follow
             print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
-            result = handle.get_result_async()
             response = _spin(node, result, "getting result")
         except KeyboardInterrupt:
             if handle is None or not handle.accepted:

@@ -6,7 +6,11 @@ contract; {W} has z up with the UR5e base at its origin on the table top):
 - ``reset()``, ``spawn_object(polygon or name, pose)``, ``step(n)``,
 - ``camera_image(size)``, ``camera_model(size)``, ``joint_state()``,
 - ``follow_trajectory(names, times, positions)``, ``set_arm_targets(q6)``,
+  ``set_speed_scaling(s)`` (the UR's speed slider), ``arm_reference()``, ``brake()``,
 - ``command_gripper(params, max_effort)``, ``object_pose_in_gripper()``;
+- ``push_steps(push, duration)``, ``certification(seed)``: a push one physics step at a
+  time and a certification to run on another thread, so that a real-time host (sim_node)
+  keeps the world moving while they run;
 - and the :class:`fourpin.sequence.Cell` interface the grasp sequence runs on in-process
   (``follow``, ``wait``, ``touch``, ``push``, ``certify``, ...), the same sequence that
   grasp_node runs through the ROS graph.
@@ -17,7 +21,7 @@ with their force limit, the object moves only through contacts (no teleporting).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +45,7 @@ from fourpin.sim.objects import (
     planar_pose,
     pose_in_frame,
 )
-from fourpin.sim.push import apply_push
+from fourpin.sim.push import exhaust, push_steps
 from fourpin.sim.pybullet_world import World
 from fourpin.vision.camera import CameraModel
 
@@ -134,16 +138,48 @@ class GraspCell:
         return self.camera.render(self.gripper.camera_pose(), size)
 
     # ------------------------------------------------------------------ commands
+    @property
+    def speed_scaling(self) -> float:
+        """The fraction (0, 1] of their own speed at which trajectories play."""
+        return self.arm.speed_scaling
+
+    def set_speed_scaling(self, scaling: float) -> None:
+        """Play trajectories ``scaling`` (0, 1] x slower from now on, the running one too: its
+        time advances ``scaling`` s per simulated s (the UR's speed slider)."""
+        self.arm.set_speed_scaling(scaling, self.world.time)
+
+    def arm_reference(self) -> ur5e.Reference:
+        """Where the arm's trajectory wants it now (:class:`fourpin.sim.ur5e.Reference`)."""
+        return self.arm.reference(self.world.time)
+
+    def brake(self, max_acceleration: float) -> kinematics.Trajectory:
+        """Stop the arm from its measured state, each joint decelerating within
+        ``max_acceleration`` rad/s^2 (:meth:`kinematics.Trajectory.stopping`), then hold
+        there; played at full speed whatever the speed scaling. Returns the stop."""
+        stop = kinematics.Trajectory.stopping(self.arm.joint_positions(),
+                                              self.arm.joint_velocities(), max_acceleration)
+        self.arm.follow(stop, self.world.time, scaled=False)
+        return stop
+
+    def stop_arm(self) -> str:
+        """Brake the arm within ``arm.max_acceleration`` and step until it has stopped;
+        what was measured (the grasp sequence's safe stop)."""
+        stop = self.brake(float(self.cfg["arm"]["max_acceleration"]))
+        self.step(self.world.steps_for(stop.duration + 0.02))
+        return (f"arm stopped (measured joint speed "
+                f"{float(np.abs(self.arm.joint_velocities()).max()):.1e} rad/s)")
+
     def set_arm_targets(self, q: np.ndarray) -> None:
         """Hold the arm at joint positions ``q`` (6,) rad (cancels a running trajectory)."""
         self.arm.follow(kinematics.Trajectory(np.array([0.0]), np.asarray(q, float)[None]),
                         self.world.time)
 
     def follow_trajectory(self, names: list[str] | tuple[str, ...], times: np.ndarray,
-                          positions: np.ndarray) -> None:
+                          positions: np.ndarray) -> kinematics.Trajectory:
         """Play a JointTrajectory: ``names`` (the six UR5e joints, any order), ``times``
-        (K,) s from now, ``positions`` (K, len(names)) rad. Raises ValueError for unknown
-        or missing joints, bad shapes, or points exceeding the UR speed limit."""
+        (K,) s from now, ``positions`` (K, len(names)) rad; returns the trajectory played.
+        Raises ValueError for unknown or missing joints, bad shapes, or points exceeding
+        the UR speed limit."""
         names = list(names)
         if sorted(names) != sorted(kinematics.JOINT_NAMES):
             raise ValueError(f"trajectory must name the six UR5e joints {kinematics.JOINT_NAMES}, "
@@ -156,6 +192,7 @@ class GraspCell:
         if not traj.velocity_ok(self.arm.joint_positions()):
             raise ValueError("trajectory exceeds the UR5e joint speed limit (3.1416 rad/s)")
         self.arm.follow(traj, self.world.time)
+        return traj
 
     def command_gripper(self, params: GripperParams, max_effort: float | None = None) -> None:
         """Drive the gripper to (p1, p2, q, r) m; the centre motors push <= max_effort N."""
@@ -213,12 +250,25 @@ class GraspCell:
     def push(self, push: Push, duration: float) -> tuple[float, float]:
         """Apply ``push`` to the object for ``duration`` s, release, settle
         (``disturbance.settle_time``); the object's motion (m, rad) in {G} meanwhile."""
+        return exhaust(self.push_steps(push, duration))
+
+    def push_steps(self, push: Push, duration: float
+                   ) -> Generator[None, None, tuple[float, float]]:
+        """:meth:`push` one physics step per ``next()``; its value (StopIteration) is the
+        object's motion (m, rad) in {G} from where it was at the first step. ValueError
+        now when no object is spawned."""
         if self.object is None:
             raise ValueError("no object spawned")
+        return self._push_steps(self.object, push, duration)
+
+    def _push_steps(self, obj: SimObject, push: Push, duration: float
+                    ) -> Generator[None, None, tuple[float, float]]:
         ref = self.object_pose_in_gripper()
-        apply_push(self.world, self.object.body, push, self.world.steps_for(duration),
-                   self.step)
-        self.step(self.world.steps_for(float(self.cfg["disturbance"]["settle_time"])))
+        yield from push_steps(self.world, obj.body, push, self.world.steps_for(duration),
+                              self.step)
+        for _ in range(self.world.steps_for(float(self.cfg["disturbance"]["settle_time"]))):
+            self.step()
+            yield
         return deviation(self.object_pose_in_gripper(), ref)
 
     def certify(self, seed: int | Sequence[int]) -> Certification:
@@ -226,13 +276,24 @@ class GraspCell:
         gripper parameters and object pose in {G}, closed again and pushed at and off the
         CoM without friction (:meth:`DisturbanceRig.certify`; directions and points from
         ``np.random.default_rng(seed)``). The cell is not changed."""
+        return self.certification(seed)()
+
+    def certification(self, seed: int | Sequence[int]) -> Callable[[], Certification]:
+        """:meth:`certify` in two parts: the grasp is read now (ValueError when no object is
+        spawned), the returned call certifies it. The call uses the certification rig alone
+        (its own physics client), so it may run on another thread while this cell steps;
+        one at a time."""
         if self.object is None:
             raise ValueError("no object spawned")
-        if self._certifier is None:
-            self._certifier = DisturbanceRig.certification_rig(self.cfg)
+        poly, params = self.object.polygon, self.gripper.params()
         pose = tuple(float(v) for v in self.object_pose_in_gripper())
-        return self._certifier.certify(self.object.polygon, self.gripper.params(), pose,
-                                       np.random.default_rng(seed))
+        rng = np.random.default_rng(seed)
+
+        def run() -> Certification:
+            if self._certifier is None:
+                self._certifier = DisturbanceRig.certification_rig(self.cfg)
+            return self._certifier.certify(poly, params, pose, rng)
+        return run
 
     def close(self) -> None:
         """Release the physics client, temporary files and the certification rig."""

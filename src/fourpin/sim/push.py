@@ -1,7 +1,9 @@
 """Planar pushes on a grasped object, and the pushes that certify form closure (SI units).
 
-One push loop (:func:`apply_push`) serves every disturbance of the project: Table 1's
-fixed-gripper rig, the cell's hold and 5 N checks, and the certification.
+One push loop (:func:`push_steps`, a generator that yields after each physics step;
+:func:`apply_push` runs it through) serves every disturbance of the project: Table 1's
+fixed-gripper rig, the cell's hold and 5 N checks (stepped by sim_node's real-time loop
+over ROS), and the certification.
 
 **Certification** (:meth:`fourpin.sim.disturbance.DisturbanceRig.certify`) tells form
 from friction where the physics left a grasp. The reached state (gripper parameters and
@@ -29,9 +31,9 @@ close, and that slide counts against the thresholds.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pybullet as pb
@@ -62,10 +64,11 @@ class Support:
         return -m * self.gravity - m * w * w * (z - self.z0) - 2.0 * m * w * vz
 
 
-def apply_push(world: World, body: int, push: Push, steps: int, step: Callable[[], None],
+def push_steps(world: World, body: int, push: Push, steps: int, step: Callable[[], None],
                support: Support | None = None, quasi_static: bool = False, every: int = 0,
-               watch: Callable[[], bool | None] | None = None) -> None:
-    """Apply ``push`` to ``body`` for ``steps`` physics steps, advanced by ``step()``.
+               watch: Callable[[], bool | None] | None = None) -> Generator[None, None, None]:
+    """Apply ``push`` to ``body`` for ``steps`` physics steps, advanced by ``step()``,
+    yielding after each step (a caller interleaves other work between steps).
 
     ``support`` adds its vertical force at the centre of mass; ``quasi_static`` zeroes the
     body's velocity after every step; ``watch()`` runs every ``every`` steps (e.g. to record
@@ -84,8 +87,29 @@ def apply_push(world: World, body: int, push: Push, steps: int, step: Callable[[
         step()
         if quasi_static:
             pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
-        if watch is not None and every and k % every == 0 and watch():
+        done = watch is not None and every and k % every == 0 and watch()
+        yield
+        if done:
             return
+
+
+def apply_push(world: World, body: int, push: Push, steps: int, step: Callable[[], None],
+               support: Support | None = None, quasi_static: bool = False, every: int = 0,
+               watch: Callable[[], bool | None] | None = None) -> None:
+    """:func:`push_steps` run to its end."""
+    exhaust(push_steps(world, body, push, steps, step, support, quasi_static, every, watch))
+
+
+T = TypeVar("T")
+
+
+def exhaust(steps: Generator[None, None, T]) -> T:
+    """Run a generator of physics steps to its end; return its value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as end:
+            return end.value
 
 
 def certify_pushes(world: World, obj: SimObject, pose: Callable[[], Any],
