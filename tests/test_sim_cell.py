@@ -3,7 +3,8 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
 import numpy as np
 import pytest
@@ -187,8 +188,8 @@ def test_planned_grasp_is_executed_by_the_motors(cell, seq):
     c = cell.certify((0, 0, 0, 2))
     assert c.certified and c.form_closure, c
     np.testing.assert_allclose(cell.object_pose_in_gripper(), held_at, atol=1e-9)  # untouched
-    with ThreadPoolExecutor(1) as worker:         # as sim_node runs it: the same verdict
-        assert worker.submit(cell.certification((0, 0, 0, 2))).result() == c
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as worker:   # as sim_node
+        assert worker.submit(cell.certification((0, 0, 0, 2))).result() == c   # runs it
 
 
 def test_a_push_runs_one_physics_step_at_a_time(cell):
@@ -220,13 +221,14 @@ def test_a_push_runs_one_physics_step_at_a_time(cell):
         cell.push_steps(Push(np.zeros(3), np.zeros(3)), 0.1)
 
 
-def test_a_certification_on_another_thread_gives_the_same_verdict(cell):
-    """certification(seed)() on a worker thread, the cell stepping meanwhile, is certify()."""
+def test_a_certification_in_another_process_gives_the_same_verdict(cell):
+    """certification(seed)() in a worker process (its own rig), the cell stepping
+    meanwhile, is certify() here."""
     cell.reset()
     cell.spawn_object("cube", (0.47, -0.04, 0.0))
     job = cell.certification(5)
     here = cell.certify(5)
-    with ThreadPoolExecutor(1) as worker:
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as worker:
         there = worker.submit(job)
         while not there.done():
             cell.step(5)

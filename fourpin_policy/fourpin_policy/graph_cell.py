@@ -94,6 +94,7 @@ class GraphCell:
         # wall time of the last message on each input (None: none yet)
         self._heard: dict[str, float | None] = {JOINTS: None, CAMERA: None}
         self.object_name = ''                 # the simulator's latched sim/object
+        self._served: set[str] = set()        # services that have answered this node
         self._commanded: GripperParams | None = None
         self._sent: float | None = None   # cell time of a gripper command not waited on yet
         self._motion: Any = None          # the FollowJointTrajectory goal running now
@@ -194,25 +195,28 @@ class GraphCell:
         """
         Call a service from inside a callback (other threads spin the response).
 
-        TimeoutError when it is not there, vanishes for ``input_timeout`` s while it should
-        answer (or one of ``inputs``, the topics of its node, falls silent that long), or
-        does not answer within ``motion_timeout`` s.
+        TimeoutError when it is not there, vanishes from the graph while it should answer
+        (its node died: DDS drops it within its lease, ~1.5 s with env.sh's profile), when
+        one of ``inputs`` (the topics of its node) falls silent for ``input_timeout`` s, or
+        when it does not answer within ``motion_timeout`` s.
         """
         name = self.node.resolve_service_name(client.srv_name)
         timeout, silent = self._param('motion_timeout'), self._param('input_timeout')
-        if not client.wait_for_service(timeout_sec=max(silent, 5.0)):
+        # discovery of a service never seen takes longer than noticing one that went
+        if not client.wait_for_service(timeout_sec=silent if name in self._served else
+                                       STARTUP_GRACE * silent):
             raise TimeoutError(f'service {name} is not available (is its node running?)')
+        self._served.add(name)
         future = client.call_async(request)
-        seen = [time.monotonic()]
+        sent = time.monotonic()
 
         def answered() -> bool:
             if future.done():
                 return True
-            if client.service_is_ready():
-                seen[0] = time.monotonic()
-            elif time.monotonic() - seen[0] > silent:
-                raise TimeoutError(f'service {name} vanished while it should answer '
-                                   f'(gone for {time.monotonic() - seen[0]:.1f} s)')
+            if not client.service_is_ready():
+                raise TimeoutError(f'service {name} vanished while it should answer: its '
+                                   'node left the graph (noticed '
+                                   f'{time.monotonic() - sent:.1f} s after the request)')
             return False
         future.add_done_callback(lambda _f: self._notify())
         try:
@@ -304,7 +308,6 @@ class GraphCell:
         if handle is not None:
             handle.cancel_goal_async()
         try:
-            self.cancelled = lambda: False
             self.wait_for('the arm to stop', lambda: self._speeds(kinematics.JOINT_NAMES).max()
                           < 1e-3, timeout=STOP_TIMEOUT)
         except TimeoutError as e:

@@ -323,9 +323,9 @@ class GraspNode(Node):
             if req.disturb and not (math.isfinite(req.disturbance_n)
                                     and 0.0 <= req.disturbance_n <= 100.0):
                 raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
-            if min(req.seed, req.object_index, req.trial) < 0:
-                raise ValueError('seed, object_index and trial must be >= 0, got '
-                                 f'{req.seed}, {req.object_index}, {req.trial}')
+            for field in ('seed', 'object_index', 'trial'):
+                if getattr(req, field) < 0:
+                    raise ValueError(f'{field} must be >= 0, got {getattr(req, field)}')
             seq = self._sequence(method)
             ok, message = True, self._run_trial(seq, method, req, result)
         except (Canceled, ValueError, TimeoutError) as e:

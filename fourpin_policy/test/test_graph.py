@@ -22,11 +22,11 @@ from sensor_msgs.msg import Image, JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from control_msgs.action import FollowJointTrajectory
-from fourpin import kinematics
+from fourpin import config, kinematics
 from fourpin.gripper import JOINT_NAMES as GRIPPER_JOINTS
 from fourpin.gripper import default_spec, params_from_joints
 from fourpin_msgs.action import ExecuteGrasp
-from fourpin_msgs.srv import PlanGrasp, SpawnObject
+from fourpin_msgs.srv import GraspState, PlanGrasp, SpawnObject
 
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 5) % 232
 SIM_TIME = ['-p', 'use_sim_time:=true']
@@ -112,6 +112,38 @@ def test_cancel_stops_the_arm_and_opens_the_gripper(graph):
     assert graph.spin_until(lambda: graph.joints and at_rest(), 30.0)
 
 
+def test_a_cancel_with_the_object_lifted_puts_it_down_and_opens_the_gripper(graph):
+    """
+    Canceled while the object is held up: the arm stops, then the safe stop.
+
+    The result says what was done (arm stopped, the object lowered to the table, the
+    gripper opened, back at the pre-grasp pose), and the cell shows it.
+    """
+    spawn(graph, 'cube', seed=10)
+    client = ActionClient(graph.node, ExecuteGrasp, 'fourpin/execute_grasp')
+    assert client.wait_for_server(timeout_sec=30.0)
+    handle = {}
+
+    def on_feedback(msg) -> None:
+        if msg.feedback.stage == 'hold' and 'cancel' not in handle:
+            handle['cancel'] = handle['goal'].cancel_goal_async()
+    sent = client.send_goal_async(GOAL, feedback_callback=on_feedback)
+    assert spin_until_done(graph.executor, sent, 30.0) and sent.result().accepted
+    handle['goal'] = sent.result()
+    done = handle['goal'].get_result_async()
+    assert spin_until_done(graph.executor, done, 180.0), 'no result'
+    assert 'cancel' in handle, 'the trial never reached its hold stage'
+    assert done.result().status == GoalStatus.STATUS_CANCELED
+    r = done.result().result.result
+    assert 'arm stopped' in r.safe_stop and 'object lowered' in r.safe_stop, r.safe_stop
+    assert 'gripper opened' in r.safe_stop and 'pre-grasp' in r.safe_stop, r.safe_stop
+    state = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
+    top = config.load('objects')['height']
+    assert state.success and state.height == pytest.approx(top, abs=3e-3)   # on the table
+    assert not any(state.contacts)
+    assert state.q > default_spec().ranges['q'][1] - 1e-3                    # palms open
+
+
 def test_ctrl_c_of_ros2_action_send_goal_cancels_the_grasp(graph):
     """Ctrl-C of ``ros2 action send_goal``: the goal is canceled, the arm comes to rest."""
     spawn(graph, 'X', seed=9)
@@ -172,6 +204,25 @@ def test_silent_joint_states_fail_the_grasp_at_once_and_a_restart_recovers(graph
     assert graph.spin_until(lambda: graph.joints, 30.0)
     status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL)
     assert status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+
+
+def test_a_planner_killed_mid_trial_is_named_at_once(graph):
+    """gqs_node is killed as the trial plans: the goal fails naming /plan_grasp within
+    seconds (its node leaves the graph within the DDS lease), not after a timeout."""
+    spawn(graph, 'X', seed=11)
+    killed = {}
+
+    def on_feedback(fb) -> None:
+        if fb.stage == 'plan' and not killed:
+            graph.procs.kill('gqs_node')
+            killed['at'] = time.monotonic()
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=on_feedback)
+    took = time.monotonic() - killed['at']
+    assert status == GoalStatus.STATUS_ABORTED and '/plan_grasp' in res.message, res.message
+    assert 'vanished' in res.message or 'not available' in res.message, res.message
+    assert took < 10.0, took     # the 2 s input_timeout + the DDS lease, far below 60 s
+    graph.procs.start('fourpin_gqs', 'gqs_node', SIM_TIME)
 
 
 def test_a_vanished_planning_service_is_a_clear_error(graph):

@@ -122,6 +122,8 @@ def test_one_grasp_through_the_graph_holds(graph):
     ({'method': 'magic'}, 'method'),
     ({'method': 'planner', 'disturb': True, 'disturbance_n': math.nan}, 'disturbance_n'),
     ({'method': 'planner', 'disturb': True, 'disturbance_n': -1.0}, 'disturbance_n'),
+    ({'method': 'planner', 'seed': -3}, 'seed must be >= 0, got -3'),
+    ({'method': 'planner', 'trial': -1}, 'trial must be'),
 ])
 def test_bad_requests_get_clear_errors(graph, fields, reason):
     """Unknown methods and bad forces answer success false; grasp_node keeps serving."""

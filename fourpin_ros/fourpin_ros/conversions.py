@@ -108,14 +108,29 @@ def camera_info_msg(k: np.ndarray, width: int, height: int, stamp: Time | None =
 def transform_to_msg(parent: str, child: str, t: np.ndarray,
                      stamp: Time | None = None) -> TransformStamped:
     """Build the ``TransformStamped`` of ``child``'s pose ``t`` (4, 4, m) in ``parent``."""
-    msg = TransformStamped()
-    if stamp is not None:
-        msg.header.stamp = stamp
-    msg.header.frame_id, msg.child_frame_id = parent, child
-    tr = msg.transform.translation
-    tr.x, tr.y, tr.z = (float(v) for v in t[:3, 3])
-    msg.transform.rotation = _quaternion(t)
-    return msg
+    return transforms_to_msgs([(parent, child, np.asarray(t, float))], stamp)[0]
+
+
+def transforms_to_msgs(frames: list[tuple[str, str, np.ndarray]],
+                       stamp: Time | None = None) -> list[TransformStamped]:
+    """:func:`transform_to_msg` of many (parent, child, 4x4) at once (one quaternion
+    conversion for all: a sample's /tf in a fraction of the time)."""
+    if not frames:
+        return []
+    t = np.stack([f[2] for f in frames])
+    quats = quat_from_matrix(t[:, :3, :3]).tolist()
+    out = []
+    for (parent, child, _), xyz, (qx, qy, qz, qw) in zip(frames, t[:, :3, 3].tolist(), quats,
+                                                          strict=True):
+        msg = TransformStamped(child_frame_id=child)
+        msg.header.frame_id = parent
+        if stamp is not None:
+            msg.header.stamp = stamp
+        tr, rot = msg.transform.translation, msg.transform.rotation
+        tr.x, tr.y, tr.z = xyz
+        rot.x, rot.y, rot.z, rot.w = qx, qy, qz, qw
+        out.append(msg)
+    return out
 
 
 def pose_to_msg(t: np.ndarray) -> Pose:

@@ -41,12 +41,13 @@ the physics (pybullet is not thread safe): the stepping timer, the camera timer,
 commands and the services (the coroutine ones, sim/disturb and the action, in a reentrant
 callback group, so that one waiting holds no other back; with one thread, still one
 callback at a time). The stepping timer advances the physics in real time and publishes a
-sample (joint states, /tf, the speed scaling, the action's feedback and checks) every ``1
+sample (/clock, joint states, /tf, the action's feedback and checks) every ``1
 / joint_state_rate`` s of wall time's worth of simulated time; images are drawn on another
 core, so a render (~60 ms) does not stall it. A push of ``sim/disturb`` runs inside that
-loop one physics step at a time (``GraspCell.push_steps``), and a certification on a
-worker thread of its own, on the certification rig's separate physics client from a
-snapshot of the grasp (``GraspCell.certification``: the same verdict as in-process); the
+loop one physics step at a time (``GraspCell.push_steps``), and a certification in a
+worker process of its own, on a certification rig from a snapshot of the grasp
+(``GraspCell.certification``: the same verdict as in-process; meanwhile a world at factor
+0 runs at real time, as it only holds, so that the worker has the CPU); the
 service callback is a coroutine that checks the whole request first and then awaits a
 Future that the stepping timer completes. So joint states, /tf, /clock and images keep
 coming, fresh, while a disturbance runs; one disturbance at a time (a spawn ends a running
@@ -64,8 +65,9 @@ import math
 import time
 from collections.abc import Generator
 from concurrent.futures import Future as WorkFuture
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
@@ -77,7 +79,7 @@ from fourpin_ros.conversions import (
     msg_to_polygon,
     polygon_key,
     polygon_to_msg,
-    transform_to_msg,
+    transforms_to_msgs,
 )
 from fourpin_ros.node import declare_parameters, run_node, serve, serve_async
 from geometry_msgs.msg import Vector3
@@ -97,7 +99,7 @@ from fourpin.forces import Push, random_push
 from fourpin.gripper import GripperParams
 from fourpin.robot_model import RobotModel
 from fourpin.sim.camera_process import CameraProcess
-from fourpin.sim.cell import GraspCell
+from fourpin.sim.cell import GraspCell, prepare_certification
 from fourpin.sim.objects import frame_pose
 from fourpin.vision.camera import CameraModel
 from fourpin_msgs.msg import GripperCommand
@@ -110,7 +112,8 @@ LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
 # s of wall time: a stall this long (an image render, a spawn) is made up by stepping
 # faster; a longer lag is lost (the physics runs slower than real time)
 CATCH_UP = 0.3
-BUSY = 0.8  # share of a physics tick spent stepping at most: the rest serves messages
+SPEED_SCALING_RATE = 10.0  # Hz (wall) of speed_scaling_state_broadcaster/speed_scaling
+BUSY = 0.9  # share of a physics tick spent stepping at most: the rest serves messages
 
 
 def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:
@@ -129,7 +132,7 @@ class _Disturbance:
 
     done: Future
     steps: Generator[None, None, Any] | None = None  # a push, one physics step per next()
-    work: WorkFuture | None = None                   # a certification on the worker thread
+    work: WorkFuture | None = None                   # a certification in the worker process
 
 
 class SimNode(Node):
@@ -181,7 +184,10 @@ class SimNode(Node):
         self._clocked: float | None = None    # the simulated time last on /clock
         self._tf_stamp: Time | None = None
         self._disturbance: _Disturbance | None = None
-        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='certify')
+        # certifications run in a process of their own: on a thread they would share the
+        # interpreter lock with the physics loop and take twice as long
+        self._worker = ProcessPoolExecutor(max_workers=1, mp_context=get_context('spawn'))
+        self._worker.submit(prepare_certification, self.cell.cfg)   # built meanwhile
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._image_pub = self.create_publisher(Image, 'camera/image_raw',
                                                 qos_profile_sensor_data)
@@ -219,6 +225,8 @@ class SimNode(Node):
                                  SpawnObject.Response())
             if not res.success:
                 self.get_logger().error(f'initial object: {res.message}')
+        if self.cell.object is None:   # a restarted cell: no object is no stale name
+            self._object_pub.publish(String(data=''))
         # the cell clock (ns): it reads the wall time now, as the paced physics starts
         self._epoch = time.time_ns() - round(self.cell.time * 1e9)
         self._publish_model()
@@ -228,6 +236,10 @@ class SimNode(Node):
         # wall-clock timers: with use_sim_time the node clock is the /clock this node drives
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0 / param('step_rate').value, self._on_step, clock=wall)
+        # as ur_controllers' speed_scaling_state_broadcaster, at its own (lower) rate: every
+        # message costs each subscribing rclpy node a wake-up
+        self.create_timer(1.0 / SPEED_SCALING_RATE, lambda: self._speed_pub.publish(
+            Float64(data=self.cell.speed_scaling)), clock=wall)
         rate = param('camera_rate').value
         if rate > 0:
             self.create_timer(1.0 / rate, self._publish_camera, clock=wall)
@@ -253,6 +265,9 @@ class SimNode(Node):
         if scaling != self.cell.speed_scaling:
             self.cell.set_speed_scaling(scaling)
         rtf, rate = param('real_time_factor').value, param('joint_state_rate').value
+        job = self._disturbance
+        if rtf == 0.0 and job is not None and job.work is not None:
+            rtf = 1.0   # the world only holds while it certifies: the CPU is the worker's
         now = time.monotonic()
         deadline = now + BUSY / param('step_rate').value
         if rtf != self._rtf:  # a new factor paces from now on
@@ -281,7 +296,6 @@ class SimNode(Node):
                 self._since_sample += n
                 if self._since_sample >= every:
                     self._sample()
-        self._publish_clock()
 
     def _physics(self, n: int) -> None:
         """Advance ``n`` physics steps: the running push's first, then the cell's own."""
@@ -320,12 +334,11 @@ class SimNode(Node):
         static = [(f['world'], self._model.root, self.cell.arm_model.base),
                   *self._model.fixed_transforms(),
                   (f['camera_mount'], f['camera'], np.eye(4))]
-        self._tf_static_pub.publish(TFMessage(transforms=[
-            transform_to_msg(parent, child, t, stamp) for parent, child, t in static]))
+        self._tf_static_pub.publish(TFMessage(transforms=transforms_to_msgs(static, stamp)))
 
     def _sample(self) -> None:
         """
-        Publish the physics' state now: joint states, /tf, the speed scaling.
+        Publish the physics' state now: /clock, joint states, /tf.
 
         The trajectory controller then gives its feedback and checks its goal. /tf goes out
         once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps).
@@ -340,7 +353,6 @@ class SimNode(Node):
         if stamp != self._tf_stamp:
             self._tf_pub.publish(self._tf_of(msg))
             self._tf_stamp = stamp
-        self._speed_pub.publish(Float64(data=self.cell.speed_scaling))
         self.controller.update()
 
     def _tf_of(self, msg: JointState) -> TFMessage:
@@ -349,8 +361,7 @@ class SimNode(Node):
         if self.cell.object is not None:
             moving.append((self._frames['world'], self._frames['object'],
                            frame_pose(self.cell.world, self.cell.object)))
-        return TFMessage(transforms=[transform_to_msg(parent, child, t, msg.header.stamp)
-                                     for parent, child, t in moving])
+        return TFMessage(transforms=transforms_to_msgs(moving, msg.header.stamp))
 
     def _scene(self) -> np.ndarray:
         """Return what the camera view depends on: the joint positions and the object pose."""
@@ -529,7 +540,7 @@ class SimNode(Node):
             job.done.set_result(result)
 
     def _collect_certification(self) -> None:
-        """Hand a certification finished on the worker thread to its service callback."""
+        """Hand a certification finished in the worker process to its service callback."""
         job = self._disturbance
         if job is not None and job.work is not None and job.work.done():
             error = job.work.exception()

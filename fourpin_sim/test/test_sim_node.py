@@ -243,8 +243,32 @@ def test_gripper_follows_commands_and_ignores_bad_ones(graph):
     assert graph.spin_until(reached, 30.0), params()
     graph.gripper.publish(GripperCommand(p1=0.5, p2=0.05, q=q_open, r=0.01, max_effort=0.0))
     graph.gripper.publish(GripperCommand(p1=math.nan, p2=0.05, q=q_open, r=0.01))
+    # an effort beyond the motors' limit (it would crush the part) is refused whole
+    graph.gripper.publish(GripperCommand(p1=0.03, p2=0.05, q=spec.ranges['q'][0], r=0.01,
+                                         max_effort=1e12))
     graph.spin_until(lambda: False, 1.0)
     assert reached()
+
+
+def test_a_refused_spawn_changes_nothing(graph):
+    """A spawn refused for its polygon does not reset the robot first: object and arm stay."""
+    ok = graph.call(SpawnObject, '/sim/spawn_object',
+                    SpawnObject.Request(shape='H', seed=3, random_pose=True))
+    assert ok.success, ok.message
+    before = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
+    arm = graph.joint_positions(kinematics.JOINT_NAMES)
+    line = polygon_to_msg(np.array([[0.0, 0.0], [0.03, 0.0]]))
+    huge = polygon_to_msg(np.stack([np.cos(np.linspace(0, 6.28, 5000)),
+                                    np.sin(np.linspace(0, 6.28, 5000))], 1) * 0.02)
+    for poly, words in ((line, 'vertices'), (huge, 'max_vertices')):
+        bad = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
+            polygon=poly, random_pose=True, reset_robot=True), timeout=5.0)
+        assert not bad.success and words in bad.message, bad.message
+    after = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
+    assert after.success, after.message          # the object is still there, where it was
+    np.testing.assert_allclose([after.x, after.y, after.gamma],
+                               [before.x, before.y, before.gamma], atol=1e-4)
+    np.testing.assert_allclose(graph.joint_positions(kinematics.JOINT_NAMES), arm, atol=1e-3)
 
 
 def test_grasp_state_and_an_exact_push_of_an_object_on_the_table(graph):
@@ -458,7 +482,7 @@ def test_a_spawn_during_a_push_ends_the_push(graph):
 
 def test_a_certification_runs_beside_the_world_and_answers_every_push(monkeypatch):
     """
-    Certify runs on the worker thread while the world steps; the reply has every push.
+    Certify runs in the worker process while the world steps; the reply has every push.
 
     The verdict is GraspCell.certify's for the grasp as the request found it (an
     in-process node, in its own namespace).

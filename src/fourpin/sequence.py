@@ -18,6 +18,8 @@ apply the same forces.
 4. **approach**: the grasp or its twin with {G} turned by pi (palms swapped), whichever
    the wrist reaches with less rotation; palms open at (p1, p2, q_max, r) while {G} goes
    ``grasp.approach_height`` above the grasp pose (joint move), then straight down;
+   (an arm stalled farther than ``grasp.pregrasp_tolerance`` from the pre-grasp pose fails
+   the trial before the descent);
 5. **close**: the centre axes close with the force limit for ``grasp.close_time``; which
    pins touch, the measured q and the object's pose in {G} are read;
 6. **lift**: straight up by ``grasp.lift_height`` (when all pins touch, or on the last
@@ -30,7 +32,9 @@ apply the same forces.
    the physics left it, seeded from the trial.
 
 ``attempts`` > 1 re-grasps after a close on fewer than four pins: release, then back to
-step 1. SI units (m, rad, N, s).
+step 1. After a failed or canceled trial, :meth:`GraspSequence.make_safe` leaves the cell
+in a known state (arm stopped, an object held up lowered back to the table, palms open,
+{G} back at the pre-grasp pose). SI units (m, rad, N, s).
 """
 
 from __future__ import annotations

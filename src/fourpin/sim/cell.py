@@ -9,7 +9,7 @@ contract; {W} has z up with the UR5e base at its origin on the table top):
   ``set_speed_scaling(s)`` (the UR's speed slider), ``arm_reference()``, ``brake()``,
 - ``command_gripper(params, max_effort)``, ``object_pose_in_gripper()``;
 - ``push_steps(push, duration)``, ``certification(seed)``: a push one physics step at a
-  time and a certification to run on another thread, so that a real-time host (sim_node)
+  time and a certification to run in another process, so that a real-time host (sim_node)
   keeps the world moving while they run;
 - and the :class:`fourpin.sequence.Cell` interface the grasp sequence runs on in-process
   (``follow``, ``wait``, ``touch``, ``push``, ``certify``, ...), the same sequence that
@@ -21,7 +21,7 @@ with their force limit, the object moves only through contacts (no teleporting).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -61,6 +61,42 @@ class JointState:
     positions: np.ndarray
     velocities: np.ndarray
     efforts: np.ndarray
+
+
+@dataclass(frozen=True)
+class CertificationJob:
+    """A grasp read from a cell, to certify (:meth:`GraspCell.certification`); picklable."""
+
+    sim_config: dict[str, Any]
+    polygon: np.ndarray
+    params: GripperParams
+    pose: tuple[float, float, float]   # the object in {G}
+    seed: int | tuple[int, ...]
+
+    def run(self, rig: DisturbanceRig) -> Certification:
+        """Certify on ``rig`` (a :meth:`DisturbanceRig.certification_rig`)."""
+        return rig.certify(self.polygon, self.params, self.pose,
+                           np.random.default_rng(self.seed))
+
+    def __call__(self) -> Certification:
+        """Certify on this process's own certification rig (built on first use)."""
+        return self.run(_certification_rig(self.sim_config))
+
+
+_process_rig: DisturbanceRig | None = None   # CertificationJob's, one per process
+
+
+def _certification_rig(sim_config: dict[str, Any]) -> DisturbanceRig:
+    global _process_rig
+    if _process_rig is None:
+        _process_rig = DisturbanceRig.certification_rig(sim_config)
+    return _process_rig
+
+
+def prepare_certification(sim_config: dict[str, Any]) -> None:
+    """Build this process's certification rig for :class:`CertificationJob` now (a worker
+    process before its first job)."""
+    _certification_rig(sim_config)
 
 
 class GraspCell:
@@ -276,24 +312,20 @@ class GraspCell:
         gripper parameters and object pose in {G}, closed again and pushed at and off the
         CoM without friction (:meth:`DisturbanceRig.certify`; directions and points from
         ``np.random.default_rng(seed)``). The cell is not changed."""
-        return self.certification(seed)()
+        if self._certifier is None:
+            self._certifier = DisturbanceRig.certification_rig(self.cfg)
+        return self.certification(seed).run(self._certifier)
 
-    def certification(self, seed: int | Sequence[int]) -> Callable[[], Certification]:
+    def certification(self, seed: int | Sequence[int]) -> CertificationJob:
         """:meth:`certify` in two parts: the grasp is read now (ValueError when no object is
-        spawned), the returned call certifies it. The call uses the certification rig alone
-        (its own physics client), so it may run on another thread while this cell steps;
-        one at a time."""
+        spawned) into a job that certifies it on any certification rig: called, on one of
+        its process's own, so that it may run in another process (or thread) while this
+        cell steps."""
         if self.object is None:
             raise ValueError("no object spawned")
-        poly, params = self.object.polygon, self.gripper.params()
-        pose = tuple(float(v) for v in self.object_pose_in_gripper())
-        rng = np.random.default_rng(seed)
-
-        def run() -> Certification:
-            if self._certifier is None:
-                self._certifier = DisturbanceRig.certification_rig(self.cfg)
-            return self._certifier.certify(poly, params, pose, rng)
-        return run
+        return CertificationJob(self.cfg, self.object.polygon, self.gripper.params(),
+                                tuple(float(v) for v in self.object_pose_in_gripper()),
+                                seed if isinstance(seed, int) else tuple(int(v) for v in seed))
 
     def close(self) -> None:
         """Release the physics client, temporary files and the certification rig."""
