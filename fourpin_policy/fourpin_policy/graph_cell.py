@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from fourpin_ros.action_client import ThreadSafeActionClient
 from fourpin_ros.camera import CameraInput
 from fourpin_ros.conversions import seconds, to_duration
 from geometry_msgs.msg import Vector3
-from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
@@ -113,7 +113,8 @@ class GraphCell:
         self.camera = CameraInput(node, callback_group=io)
         self._gripper_pub = node.create_publisher(GripperCommand, 'fourpin_gripper/command', 10)
         follow = f"{node.get_parameter('arm_controller').value.rstrip('/')}/{FOLLOW}"
-        self._follow = ActionClient(node, FollowJointTrajectory, follow, callback_group=io)
+        self._follow = ThreadSafeActionClient(node, FollowJointTrajectory, follow,
+                                              callback_group=io)
         self._follow_name = node.resolve_topic_name(follow)
         self._disturb_cli = node.create_client(Disturb, 'sim/disturb', callback_group=io)
         self._state_cli = node.create_client(GraspState, 'sim/grasp_state', callback_group=io)
@@ -262,7 +263,7 @@ class GraphCell:
 
     # --- the Cell -----------------------------------------------------------------------
     def camera_model(self) -> CameraModel:
-        """The view the images are rectified to (the policy's canonical camera)."""
+        """Return the view the images are rectified to (the policy's canonical camera)."""
         return self.camera.camera_model()
 
     def follow(self, trajectory: kinematics.Trajectory, settle: float) -> None:
@@ -316,7 +317,7 @@ class GraphCell:
         return f'arm stopped (measured joint speed {speed:.1e} rad/s)'
 
     def arm_joints(self) -> np.ndarray:
-        """The arm's measured joint angles (6,) rad."""
+        """Return the arm's measured joint angles (6,) rad."""
         return self.state()[0]
 
     def gripper_pose(self) -> np.ndarray:
@@ -334,14 +335,17 @@ class GraphCell:
         self._commanded = params
 
     def commanded(self) -> GripperParams:
-        """The gripper's last command."""
+        """Return the gripper's last command."""
         if self._commanded is None:
             raise ValueError('the gripper has not been commanded yet')
         return self._commanded
 
     def wait(self, duration: float) -> None:
-        """Let ``duration`` s of cell time pass since the last gripper command took effect,
-        then until the palms have stopped (at most as long again)."""
+        """
+        Let ``duration`` s of cell time pass since the last gripper command took effect.
+
+        Then wait until the palms have stopped (at most as long again).
+        """
         start = self._applied_since(self._sent) if self._sent is not None else None
         self._sent = None
         if start is None:
@@ -372,7 +376,7 @@ class GraphCell:
         return seconds(msg.stamp)
 
     def camera_image(self) -> np.ndarray:
-        """The first image taken after the latest joint state, in the canonical view."""
+        """Return the first image taken after the latest joint state, in the canonical view."""
         t0 = self._time()   # the arm has settled where the image must be taken
         msg = self.wait_for(f'a fresh {self._topic(CAMERA)}', lambda: (
             self._image is not None and seconds(self._image.header.stamp) >= t0
@@ -393,7 +397,7 @@ class GraphCell:
         return r.displacement, r.rotation
 
     def certify(self, seed: Any) -> Certification:
-        """The simulator's certification of the grasp as it is."""
+        """Return the simulator's certification of the grasp as it is."""
         r = self._sim_call(self._disturb_cli, Disturb.Request(
             certify=True, seed_sequence=[int(v) for v in seed]))
         # the service reports the largest motion over the pushes, not each push

@@ -313,8 +313,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def run_table2(client: CellClient, args: argparse.Namespace, out: list[Any],
                walls: list[float]) -> int:
-    """Run the Table 2 protocol through the graph, appending each Trial to ``out`` and its
-    wall time (s, spawn included) to ``walls``."""
+    """
+    Run the Table 2 protocol through the graph.
+
+    Appends each Trial to ``out`` and its wall time (s, spawn included) to ``walls``.
+    """
     from tqdm import tqdm
 
     bar = tqdm(total=len(args.polygons) * args.trials, desc=f'graph table2 {args.method}',
@@ -332,8 +335,11 @@ def run_table2(client: CellClient, args: argparse.Namespace, out: list[Any],
 
 def table2_result(args: argparse.Namespace, trials: list[Any], wall_s: float,
                   walls: list[float]) -> dict:
-    """Return the ``fourpin table2`` JSON object of the graph's trials, with provenance and
-    each trial's wall time (``trial_wall_s``)."""
+    """
+    Return the ``fourpin table2`` JSON object of the graph's trials, with provenance.
+
+    Each trial's wall time is in ``trial_wall_s``.
+    """
     res = _table2.summarise(args.method, trials, len(args.polygons), args.trials, args.seed,
                             args.disturbance, 1, wall_s)
     res['trial_wall_s'] = [round(w, 3) for w in walls]

@@ -181,7 +181,7 @@ class GraspNode(Node):
                 0.0)
 
     def _sequence(self, method: str) -> GraspSequence:
-        """The grasp sequence of ``method`` on the graph's cell (markers shown per plan)."""
+        """Build the grasp sequence of ``method`` on the graph's cell (markers per plan)."""
         policy = self._load_policy() if method in POLICY_METHODS else None
         method_plan = GraspMethod(method, policy, self.cell.camera_model(), self._plan_service)
 
@@ -353,6 +353,7 @@ class GraspNode(Node):
                            f"certified {'yes' if result.certified else 'no'}")
             self._marker_pub.publish(self._markers)
         return ok, message, result
+
 
 def main(args: list[str] | None = None) -> None:
     """Run grasp_node (multi-threaded: trials block while messages keep flowing)."""

@@ -207,8 +207,11 @@ def test_silent_joint_states_fail_the_grasp_at_once_and_a_restart_recovers(graph
 
 
 def test_a_planner_killed_mid_trial_is_named_at_once(graph):
-    """gqs_node is killed as the trial plans: the goal fails naming /plan_grasp within
-    seconds (its node leaves the graph within the DDS lease), not after a timeout."""
+    """
+    Kill gqs_node as the trial plans: the goal fails naming /plan_grasp at once.
+
+    Within seconds (its node leaves the graph within the DDS lease), not after a timeout.
+    """
     spawn(graph, 'X', seed=11)
     killed = {}
 

@@ -113,15 +113,18 @@ def transform_to_msg(parent: str, child: str, t: np.ndarray,
 
 def transforms_to_msgs(frames: list[tuple[str, str, np.ndarray]],
                        stamp: Time | None = None) -> list[TransformStamped]:
-    """:func:`transform_to_msg` of many (parent, child, 4x4) at once (one quaternion
-    conversion for all: a sample's /tf in a fraction of the time)."""
+    """
+    Build the ``TransformStamped`` of many (parent, child, 4x4) at once.
+
+    One quaternion conversion for all: a sample's /tf in a fraction of the time.
+    """
     if not frames:
         return []
     t = np.stack([f[2] for f in frames])
     quats = quat_from_matrix(t[:, :3, :3]).tolist()
     out = []
-    for (parent, child, _), xyz, (qx, qy, qz, qw) in zip(frames, t[:, :3, 3].tolist(), quats,
-                                                          strict=True):
+    xyzs = t[:, :3, 3].tolist()
+    for (parent, child, _), xyz, (qx, qy, qz, qw) in zip(frames, xyzs, quats, strict=True):
         msg = TransformStamped(child_frame_id=child)
         msg.header.frame_id = parent
         if stamp is not None:

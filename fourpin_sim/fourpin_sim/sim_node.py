@@ -387,8 +387,10 @@ class SimNode(Node):
 
     def _publish_camera(self) -> None:
         """
-        The camera's tick: a moved scene goes to the camera process to be drawn (published
-        when done); an unchanged one is published again, stamped now.
+        Run the camera's tick.
+
+        A moved scene goes to the camera process to be drawn (published when done); an
+        unchanged one is published again, stamped now.
         """
         scene = self._scene()
         stamp = self._publish_clock()
