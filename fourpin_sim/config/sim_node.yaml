@@ -11,11 +11,12 @@
     fast_chunk: 0.02          # s of simulated time per tick at real_time_factor 0
     step_rate: 100.0          # Hz (wall), physics timer
     # Hz (wall), camera/image_raw; 0: no images. A 256 px image drawn 2 x 2 supersampled
-    # (config/camera.yaml) takes about 60 ms on a 2-core CPU, rendered only when the
-    # scene moved: 10 Hz leaves the physics most of the time while the arm moves
+    # (config/camera.yaml) takes about 60 ms, drawn by a camera process on another core
+    # and only when the scene moved
     camera_rate: 10.0
-    # Hz (wall), joint_states, tf, speed scaling and the action's feedback, sampled by
-    # the physics (every 1 / rate s of simulated time at real_time_factor 1)
+    # Hz (wall), /clock, joint_states, tf and the action's feedback, sampled by the
+    # physics (every 1 / rate s of simulated time at real_time_factor 1); every message
+    # wakes each subscribing rclpy node, so more costs their CPU (speed scaling: 10 Hz)
     joint_state_rate: 50.0
     # fraction 0.1..1 of their own speed at which trajectories play, settable while
     # running (the UR's speed slider); published on
