@@ -128,7 +128,15 @@ class GraphCell:
 
     def _on_joints(self, msg: JointState) -> None:
         self._heard[JOINTS] = time.monotonic()
-        self._notify(_joints=msg)
+        with self._lock:
+            last = self._joints
+            if last is not None and seconds(msg.header.stamp) < seconds(last.header.stamp):
+                # the cell's clock went back: a restarted cell, whose clock starts at the
+                # wall time, behind a fast one's; its predecessor's image and
+                # acknowledgement would pass for fresh
+                self._image = self._applied = None
+            self._joints = msg
+            self._lock.notify_all()
 
     def _on_image(self, msg: Image) -> None:
         self._heard[CAMERA] = time.monotonic()

@@ -364,7 +364,7 @@ def test_an_arm_held_up_on_its_way_goes_on_as_in_process(tmp_path):
         points[-1].positions = model.ik(goal, last).tolist()
         return True
     res, changed, took = relayed_trial(tmp_path, (DOMAIN + 8) % 232, deeper)
-    assert changed == 1, f'{changed} descents were changed'
+    assert changed >= 1, 'no descent was changed'   # (the safe stop's descent may be too)
     assert 'refused' not in res.message and 'timed out' not in res.message, res.message
     assert took < 50.0   # it went on long before the 60 s motion timeout
 

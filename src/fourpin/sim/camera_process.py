@@ -27,6 +27,7 @@ def _serve(conn: Any, camera: CameraModel | None, sim_config: dict[str, Any] | N
     from fourpin.sim.objects import set_frame_pose
 
     cell = GraspCell(sim_config=sim_config, camera=camera)
+    conn.send(("ready", None))
     obj = None
     c = cell.world.client
     joints = [*cell.arm.joints, *cell.gripper.joints]   # cell.JOINT_NAMES order
@@ -60,8 +61,10 @@ class CameraProcess:
     """
 
     def __init__(self, camera: CameraModel | None = None,
-                 sim_config: dict[str, Any] | None = None) -> None:
-        """Start the worker with the cell's ``camera`` (default: config) and ``sim_config``."""
+                 sim_config: dict[str, Any] | None = None, timeout: float = 120.0) -> None:
+        """Start the worker with the cell's ``camera`` (default: config) and ``sim_config``;
+        return once it can draw (a few seconds: its own cell), so that a host's first
+        frames follow its first states. RuntimeError when it cannot within ``timeout`` s."""
         ctx = mp.get_context("spawn")   # no fork of a host's threads (rclpy, DDS)
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, camera, sim_config),
@@ -70,6 +73,13 @@ class CameraProcess:
         child.close()
         self._pending: Any = None
         self._busy = False
+        try:
+            ready = self._conn.poll(timeout) and self._conn.recv()[0] == "ready"
+        except EOFError:                      # it died building its cell
+            ready = False
+        if not ready:
+            self.close()
+            raise RuntimeError(f"the camera process did not start within {timeout:g} s")
 
     @property
     def busy(self) -> bool:
