@@ -384,12 +384,15 @@ def test_action_send_goal_ctrl_c_cancels(env: dict[str, str], helper) -> None:
             assert time.monotonic() < end and proc.poll() is None, "".join(lines)
             lines.append(proc.stdout.readline())
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=TIMEOUT)
+        proc.wait(timeout=TIMEOUT)   # its output is far below a pipe's buffer
+        # read through the text buffer: communicate() would skip what readline buffered
+        out = proc.stdout.read()
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, out
-    assert out.startswith("Canceling goal...\nGoal canceled.\n"), out
+    # the blank line that ends the "Goal accepted" print comes first
+    assert out.startswith("\nCanceling goal...\nGoal canceled.\n"), out
     assert "message: canceled while waiting" in out
     assert out.endswith("Goal finished with status: CANCELED\n"), out
 

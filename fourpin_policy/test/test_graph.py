@@ -158,7 +158,8 @@ def test_ctrl_c_of_ros2_action_send_goal_cancels_the_grasp(graph):
             lines.append(proc.stdout.readline())
         graph.spin_until(lambda: False, 3.0)      # into the trial's motions
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60.0)
+        proc.wait(timeout=60.0)          # its output is far below a pipe's buffer
+        out = proc.stdout.read()         # communicate() would skip what readline buffered
     finally:
         if proc.poll() is None:
             proc.kill()
