@@ -24,6 +24,7 @@ import time
 
 def main(argv: list[str] | None = None) -> int:
     """Run both executors and print one JSON object."""
+    from fourpin import provenance
     from fourpin.evaluation import table2
     from fourpin.executors import import_ray
 
@@ -60,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_s_per_trial": args.workers * res["process"]["wall_s"] / n,
         "identical": trials["process"] == trials["ray"],
         "ray_version": ray.__version__,
-        "command": " ".join(["python", "bench/bench_executors.py", *sys.argv[1:]]),
+        "command": provenance.command_line("python bench/bench_executors.py"),
     }
     print(json.dumps(out, indent=1))
     return 0

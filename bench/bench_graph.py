@@ -84,6 +84,8 @@ def agreement(a: dict, b: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Run both and print one JSON object."""
+    from fourpin import provenance
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument("--method", default="planner", choices=("planner", "policy", "plain_policy"))
     ap.add_argument("--set", default="test")
@@ -110,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         "target_ratio": 1.3,
         "agreement": agreement(local, graph),
         "policy_sha256": graph.get("policy_sha256"),
-        "command": " ".join(["python", "bench/bench_graph.py", *sys.argv[1:]]),
+        "command": provenance.command_line("python bench/bench_graph.py"),
         "cores": os.cpu_count(),
     }
     print(json.dumps(res, indent=1))

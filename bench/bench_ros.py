@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from fourpin_ros.conversions import msg_to_image
-from fourpin_ros.processes import Processes, spin_until_done
+from fourpin_ros.processes import Processes, spin_until, spin_until_done
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -80,13 +80,9 @@ def bench_camera(node: Node, seconds: float) -> dict[str, Any]:
 
     sub = node.create_subscription(Image, '/camera/image_raw', on_image,
                                    qos_profile_sensor_data)
-    deadline = time.perf_counter() + 30.0
-    while not stamps and time.perf_counter() < deadline:  # wait for the first frame
-        node.executor.spin_once(timeout_sec=0.1)
+    spin_until(node.executor, lambda: stamps, 30.0)   # wait for the first frame
     stamps.clear()
-    end = time.perf_counter() + seconds
-    while time.perf_counter() < end:
-        node.executor.spin_once(timeout_sec=0.05)
+    spin_until(node.executor, lambda: False, seconds)
     node.destroy_subscription(sub)
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
     return {'delivered_hz': rate, 'messages': len(stamps), 'seconds': seconds,
@@ -124,9 +120,7 @@ def bench_load(node: Node, req: EvaluateGrasp.Request, clients: int, calls: int,
     t0 = time.perf_counter()
     for i in range(clients):
         send(i)
-    end = t0 + timeout
-    while not done.is_set() and time.perf_counter() < end:
-        node.executor.spin_once(timeout_sec=0.1)
+    spin_until(node.executor, done.is_set, timeout)
     wall = time.perf_counter() - t0
     bar.close()
     answered_n = sum(ok) + sum(failed)

@@ -51,6 +51,7 @@ def test_bad_arguments_exit_2_before_any_physics(tmp_path: Path,
     assert not Path(out).exists()
 
 
+@pytest.mark.physics
 @pytest.mark.slow
 def test_a_real_trial_becomes_a_gif_and_runs_as_unfilmed(tmp_path: Path) -> None:
     """~25 s: the cube, planner, 2 fps at 64x48, then the same trial unfilmed."""

@@ -9,6 +9,8 @@ from fourpin.sim.camera_process import CameraProcess
 from fourpin.sim.cell import GraspCell
 from fourpin.sim.objects import frame_pose
 
+pytestmark = pytest.mark.physics  # the PyBullet camera in a worker
+
 
 @pytest.fixture(scope="module")
 def worker():

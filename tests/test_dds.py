@@ -23,6 +23,8 @@ EvaluateGrasp = pytest.importorskip(
 ).EvaluateGrasp
 ClientGraph = pytest.importorskip("fourpin_ros.processes").ClientGraph
 
+pytestmark = pytest.mark.graph  # a real gqs_node process
+
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = ROOT / "config/fastdds_loopback.xml"
 # RTPS ports are 7400 + 250 * domain + ...: domains below 100 keep them under the OS's

@@ -37,6 +37,8 @@ def test_bad_executor_settings_are_refused(kwargs: dict, match: str) -> None:
         table2.run("planner", objects=1, trials=1, progress=False, **kwargs)
 
 
+@pytest.mark.ray
+@pytest.mark.physics
 def test_process_pool_and_ray_give_identical_trials(capsys: pytest.CaptureFixture[str]) -> None:
     """The issue's check: the same table2 command on both executors, trial by trial."""
     out = {}
@@ -53,6 +55,8 @@ def _raylets() -> set[int]:
     return {int(v) for v in p.stdout.split()}
 
 
+@pytest.mark.ray
+@pytest.mark.physics
 def test_a_killed_ray_run_resumes_from_its_journal(tmp_path: Path) -> None:
     """Kill the driver after its first finished object; the rerun runs only the rest, and
     the killed driver's local Ray instance goes with it."""
@@ -88,6 +92,7 @@ def test_without_ray_the_message_says_how_to_install_it(monkeypatch) -> None:
         executors.run_jobs(len, [((),)], executor="ray")
 
 
+@pytest.mark.ray
 def test_a_dataset_renders_the_same_images_on_ray(tmp_path: Path, monkeypatch) -> None:
     """`fourpin dataset --executor ray`: chunks rendered by Ray actors, same bytes."""
     import copy

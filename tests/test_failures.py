@@ -37,6 +37,7 @@ def result() -> dict:
                           dict(_record(0, 3, (), (), held=False), certified=True)]}
 
 
+@pytest.mark.physics
 def test_a_weak_closure_a_missed_one_and_a_drop_are_told_apart(result: dict) -> None:
     res = diagnose(result, force=0.5, draws=2, progress=False)
     classes = [r["class"] for r in res["per_trial"]]
@@ -49,6 +50,7 @@ def test_a_weak_closure_a_missed_one_and_a_drop_are_told_apart(result: dict) -> 
     assert (res["failures"], res["grasps"]) == (3, 4) and res["by_family"] == {}
 
 
+@pytest.mark.physics
 def test_the_command_prints_one_json_object(result: dict, tmp_path: Path, capsys) -> None:
     path = tmp_path / "table2.json"
     path.write_text(json.dumps(dict(result, per_trial=result["per_trial"][1:])))

@@ -48,8 +48,10 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     results.mkdir()
     rng = np.random.default_rng(0)
     for method in ("planner", "policy"):
-        trials = [Trial(i, 0, True, True, bool(h), bool(h and h5), (False,), True, bool(h5), 1,
-                        0.01, (), "", "")
+        trials = [Trial(object=i, trial=0, planned=True, grasped=True, held=bool(h),
+                        held_5n=bool(h and h5), held_beyond=(False,), held_any=True,
+                        held_5n_any=bool(h5), attempts=1, planning_time_s=0.01, drift=(),
+                        failure="", message="")
                   for i, (h, h5) in enumerate(rng.random((10, 2)) < 0.8)]
         res = summarise(method, trials, 10, 1, 0, 5.0, 1, 1.0, (10.0,))
         (results / f"table2_{method}.json").write_text(json.dumps(res))

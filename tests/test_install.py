@@ -36,6 +36,7 @@ def _without_checkout_nodes(env: dict[str, str]) -> dict[str, str]:
     return out
 
 
+@pytest.mark.build
 @pytest.mark.slow
 def test_a_plain_colcon_build_runs_from_another_directory(tmp_path):
     """Colcon build without --symlink-install; ros2 run from /; defaults from share/."""

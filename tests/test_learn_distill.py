@@ -69,6 +69,7 @@ def _small_policy() -> ActorCriticPolicy:
                              net_arch=[32, 32])
 
 
+@pytest.mark.training
 def test_fit_actor_regresses_the_mean_and_leaves_the_critic() -> None:
     """The actor's mean approaches a smooth target map; the critic is untouched."""
     rng = np.random.default_rng(1)
@@ -93,6 +94,7 @@ def test_fit_actor_needs_training_targets() -> None:
                   1e-3, 1.0, 0)
 
 
+@pytest.mark.training
 @pytest.mark.slow
 @pytest.mark.skipif(not resolve(config.load("learn")["ppo"]["out"]).is_file(),
                     reason="no shipped policy")

@@ -117,6 +117,7 @@ def test_collision_when_a_pin_lands_on_the_object(pool: Pool) -> None:
     assert not free.collided
 
 
+@pytest.mark.physics
 def test_physical_execution_scores_the_pose_the_simulated_close_reaches() -> None:
     cube = shapes.get("cube")
     g = plan(cube)
@@ -137,6 +138,7 @@ def test_physical_execution_scores_the_pose_the_simulated_close_reaches() -> Non
         rig.close()
 
 
+@pytest.mark.physics
 def test_env_with_physical_execution(pool: Pool) -> None:
     env_cfg = {**config.load("learn")["env"], "execution": "physical"}
     env = GraspEnv(pool, env_cfg)

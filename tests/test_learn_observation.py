@@ -104,6 +104,7 @@ def test_plain_observation_and_errors() -> None:
         Observer(32, canonical=True, camera=cam)(img.astype(float))
 
 
+@pytest.mark.physics
 def test_sim_camera_gives_the_training_observation() -> None:
     """The PyBullet camera (run time) and the reference rasteriser (training images) agree."""
     from fourpin.learn.dataset import make_renderer

@@ -5,6 +5,8 @@ from __future__ import annotations
 import copy
 import csv
 import json
+import shutil
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +17,9 @@ from stable_baselines3 import PPO
 from fourpin import config
 from fourpin.learn import dataset, train, vae
 from fourpin.learn.policy import GraspPolicy, write_sidecar
+from fourpin.provenance import UntrustedFileError
+
+pytestmark = pytest.mark.training  # PPO training runs
 
 
 @pytest.fixture(scope="module")
@@ -93,6 +98,26 @@ def test_rerun_after_completion_trains_nothing(cfg: dict[str, Any]) -> None:
     before = json.loads((run / "checkpoint.json").read_text())["episodes"]
     model = train.train(cfg, total_episodes=before, progress=False)
     assert model.num_timesteps == before
+
+
+def test_a_checkpoint_the_run_did_not_write_is_refused(cfg: dict[str, Any],
+                                                      tmp_path: Path) -> None:
+    """Resuming unpickles the checkpoint: one whose SHA-256 the run did not record is
+    refused, naming the file (``allow_untrusted`` loads it)."""
+    run = Path(cfg["ppo"]["run_dir"])
+    if not (run / "checkpoint.zip").is_file():
+        train.train(cfg, total_episodes=512, progress=False)
+    c = copy.deepcopy(cfg)
+    c["ppo"]["run_dir"] = str(tmp_path / "run")
+    shutil.copytree(run, tmp_path / "run")
+    ckpt = tmp_path / "run" / "checkpoint.zip"
+    episodes = json.loads((run / "checkpoint.json").read_text())["episodes"]
+    with zipfile.ZipFile(ckpt, "a") as z:      # still a valid checkpoint, other bytes
+        z.writestr("extra.txt", "not written by the run")
+    with pytest.raises(UntrustedFileError, match="checkpoint.zip"):
+        train.train(c, total_episodes=episodes, progress=False)
+    model = train.train(c, total_episodes=episodes, progress=False, allow_untrusted=True)
+    assert model.num_timesteps == episodes
 
 
 def test_parallel_envs_hold_disjoint_objects(cfg: dict[str, Any]) -> None:

@@ -29,6 +29,7 @@ def test_bad_config_is_refused() -> None:
         vae.to_tensor(np.zeros((8, 8, 3), np.float32))
 
 
+@pytest.mark.training
 def test_training_steps_reduce_the_loss() -> None:
     torch.manual_seed(0)
     model = vae.ConvVAE(vae.VAEConfig(16, 8))
@@ -54,6 +55,7 @@ def test_save_load_round_trip(tmp_path) -> None:
     assert extra == {"note": 1.5}
 
 
+@pytest.mark.training
 def test_training_resumes_from_its_checkpoint(tmp_path) -> None:
     """The per-epoch checkpoint (weights, optimizer, history) loads with weights_only=True
     (no unpickled code), and a rerun with more epochs continues from it."""

@@ -53,6 +53,7 @@ def test_triangulation_covers_without_new_vertices():
     assert sum(P.area(v[t]) for t in tri) == pytest.approx(P.area(v))
 
 
+@pytest.mark.physics
 def test_obj_groups_and_pybullet_keeps_the_h_notch(tmp_path):
     pybullet = pytest.importorskip("pybullet")
     h = shapes.get("H")

@@ -9,6 +9,7 @@ from fourpin import polygon as P
 from fourpin import shapes
 from fourpin.gripper import default_spec, pins_from_params
 from fourpin.methods import GraspMethod, plan_polygon
+from fourpin.sequence import Plan
 from fourpin.vision.camera import CameraModel
 
 
@@ -17,7 +18,11 @@ def test_planner_method_plans_the_cross_section_it_sees() -> None:
     cam = CameraModel.from_config()
     poly = shapes.get("cube")
     rgb = cam.render_polygon(poly)
-    params, pose, dt, source, depth = GraspMethod("planner", camera=cam)(rgb)
+    planned = GraspMethod("planner", camera=cam)(rgb)
+    assert isinstance(planned, Plan)
+    params, pose, dt, source, depth = planned
+    assert (planned.params, planned.pose, planned.planning_time_s, planned.depth) == (
+        params, pose, dt, depth)
     assert source == "planner" and dt > 0 and depth > 0
     # its four pins rest on the true outline (the view frame is the object's here)
     pins = P.inverse_transform_points(pins_from_params(params.as_array()), *pose)

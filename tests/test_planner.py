@@ -71,6 +71,7 @@ def test_paper_shapes_get_verified_form_closure(name):
     assert ok, why
 
 
+@pytest.mark.slow
 def test_held_out_random_objects():
     results = [_check_planned(poly) for poly in random_objects.test_set()]
     failures = [(i, why) for i, (ok, why) in enumerate(results) if not ok]

@@ -8,6 +8,7 @@ ValueError, never another exception. Lengths in metres, angles in radians.
 from __future__ import annotations
 
 import functools
+import re
 
 import numpy as np
 import pytest
@@ -74,6 +75,31 @@ def _check_valid_polygon(v: np.ndarray) -> None:
     assert P.span_orientations(v).size > 0                 # fits the grasp window
 
 
+def _check_polygon_error(v: object, message: str) -> None:
+    """An as_polygon refusal of ``v`` names the polygon and what is wrong with it: too many
+    vertices, the shape it got, the first vertex that is not finite, too few vertices, or
+    one of the documented reasons, with vertex indices that exist in ``v``."""
+    assert message.startswith("polygon "), message
+    a = np.asarray(v, dtype=float)
+    if a.ndim and len(a) > P.max_vertices():                # checked first, in O(1)
+        assert f"has {len(a)} vertices, more than max_vertices" in message, message
+        return
+    if a.ndim != 2 or a.shape[1] != 2:
+        assert f"got {a.shape}" in message, message
+        return
+    bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+    if bad.size:
+        assert f"vertex {bad[0]} is not finite: {a[bad[0]].tolist()}" in message, message
+    elif len(a) < 3:
+        assert f"at least 3 vertices, got {len(a)}" in message, message
+    else:
+        reasons = ("zero area", "spike at vertex", "not simple", "too large", "too small",
+                   "larger than the gripper can span")
+        assert any(r in message for r in reasons), message
+        for k in re.findall(r"(?:vertex|vertices|edges) (\d+)", message):
+            assert int(k) < len(a), message                 # an index into the input
+
+
 # -- polygon validation -------------------------------------------------------------------
 @FAST
 @given(star_polygons())
@@ -98,7 +124,7 @@ def test_arbitrary_arrays_valid_or_value_error(v: np.ndarray) -> None:
     try:
         out = P.as_polygon(v)
     except ValueError as e:
-        assert str(e)                                       # a message, not a bare error
+        _check_polygon_error(v, str(e))
         return
     _check_valid_polygon(out)
 
@@ -141,7 +167,15 @@ def test_from_json_valid_or_value_error(obj: dict) -> None:
     try:
         out = P.from_json(obj)
     except ValueError as e:
-        assert str(e)
+        if "vertices" not in obj:
+            assert str(e).startswith('polygon JSON must be an object {"vertices"'), str(e)
+            return
+        try:
+            v = np.asarray(obj["vertices"], dtype=float)
+        except (TypeError, ValueError):
+            assert str(e).startswith("polygon 'vertices' is not a list of [x, y] numbers"), e
+            return
+        _check_polygon_error(v, str(e))
         return
     _check_valid_polygon(out)
 
@@ -218,7 +252,22 @@ def test_params_from_arbitrary_pins_valid_or_value_error(pins: np.ndarray) -> No
     try:
         params = params_from_pins(pins)
     except ValueError as e:
-        assert str(e)
+        message = str(e)
+        assert message.startswith(("pins ", "pin layout ")), message
+        if pins.shape[-2:] != (4, 2):
+            assert f"got {pins.shape}" in message, message
+        elif "palm lines" in message:                       # the y of the pin pairs
+            y = pins[..., 1]
+            assert not (np.allclose(y[..., 0], y[..., 1], rtol=0, atol=1e-9)
+                        and np.allclose(y[..., 2], y[..., 3], rtol=0, atol=1e-9)
+                        and np.allclose(y[..., 0], -y[..., 2], rtol=0, atol=1e-9)), message
+        elif "out of order" in message:                     # names the pins and the rule
+            assert "x(f1) <= x(f2)" in message and "x(f3) <= x(f4)" in message
+            x = pins[..., 0]
+            assert ((x[..., 1] < x[..., 0] - 1e-9) | (x[..., 3] < x[..., 2] - 1e-9)).any()
+        else:
+            assert "not centred on the gripper frame origin" in message, message
+            assert (np.abs(pins[..., 0].mean(axis=-1)) > 1e-9).any(), message
         return
     np.testing.assert_allclose(pins_from_params(params), pins, atol=1e-8)
 
@@ -310,7 +359,7 @@ def test_scorer_valid_or_value_error(v: np.ndarray) -> None:
     try:
         sc = GraspScorer(v)
     except ValueError as e:
-        assert str(e)
+        _check_polygon_error(v, str(e))
         return
     _check_valid_polygon(sc.polygon)
 

@@ -7,10 +7,16 @@ import hashlib
 import numpy as np
 import pytest
 import shapely
+import yaml
 
 from fourpin import config
 from fourpin import polygon as P
 from fourpin import random_objects as R
+
+
+def _start(name: str) -> int:
+    """The first seed of a mixed set, as config/objects.yaml gives it."""
+    return int(config.load("objects")["sets"][name]["seed_start"])
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +50,7 @@ def test_reproducible_from_seed():
         np.testing.assert_array_equal(R.generate(seed), R.generate(seed))
     assert not np.array_equal(R.generate(1), R.generate(2))
     np.testing.assert_array_equal(R.test_set(3)[2], R.generate(
-        config.load("objects")["random"]["test_seed_start"] + 2))
+        _start("test") + 2))
 
 
 def test_training_and_test_sets_disjoint_and_prefix_stable():
@@ -85,7 +91,7 @@ def test_families_look_like_their_description():
 
 
 def test_family_mix_in_the_test_set():
-    fams = [R.FAMILIES[int(np.random.default_rng(R._cfg()["test_seed_start"] + i)
+    fams = [R.FAMILIES[int(np.random.default_rng(_start("test") + i)
                            .integers(len(R.FAMILIES)))] for i in range(100)]
     assert set(fams) == set(R.FAMILIES)
 
@@ -192,8 +198,8 @@ def test_planner_grasps_held_out_families(family):
 def test_new_sets_deterministic_and_from_their_seeds():
     cfg = config.load("objects")["random"]
     np.testing.assert_array_equal(R.validation_set(3)[2],
-                                  R.generate(cfg["validation_seed_start"] + 2))
-    np.testing.assert_array_equal(R.test2_set(3)[1], R.generate(cfg["test2_seed_start"] + 1))
+                                  R.generate(_start("validation") + 2))
+    np.testing.assert_array_equal(R.test2_set(3)[1], R.generate(_start("test2") + 1))
     for k, f in enumerate(R.HELD_OUT_FAMILIES):
         np.testing.assert_array_equal(
             R.family_set(f, 2)[1], R.generate(cfg["family_seed_start"] + 100000 * k + 1, f))
@@ -219,10 +225,9 @@ def test_object_set_names():
                                "test5")
     assert R.SET_NAMES[7:] == ("families", "families_validation", "families2", "families3",
                                "families4", *(f"family:{f}" for f in R.HELD_OUT_FAMILIES))
-    cfg = config.load("objects")["random"]
     for name in ("test3", "test4", "test5"):
         np.testing.assert_array_equal(R.object_set(name, 2)[1],
-                                      R.generate(cfg[f"{name}_seed_start"] + 1))
+                                      R.generate(_start(name) + 1))
     for name, fn in (("test", R.test_set), ("test2", R.test2_set),
                      ("validation", R.validation_set), ("training", R.training_set)):
         for x, y in zip(R.object_set(name, 2), fn(2), strict=True):
@@ -276,3 +281,88 @@ def test_the_families_set_takes_the_held_out_families_in_turn() -> None:
             R.object_set(split, 7)[6], R.generate(cfg["family_seed_start"] + 100_000
                                                   + offset + 1, "bar"))
         assert R.family_of(split, 6) == "bar"
+
+
+# Pinned before the named sets moved from code to config/objects.yaml (sets:): the first 10
+# objects of every set (SHA-256 of their vertices rounded to 1e-10 m, first 16 hex digits)
+# and the full vertices of a few. A change here changes every result on these sets.
+_PINNED_DIGESTS: dict[str, str] = {
+    "test": "efd90ea99446ea24", "test2": "d89a6f1d7c3580f2",
+    "validation": "dd476bdc9c0ca190", "training": "060ee161905dee1e",
+    "test3": "d9fc256af49e574a", "test4": "fab90f0173ae8f4b", "test5": "6c30a1a606b75c8c",
+    "families": "2dd4c832d35881da", "families_validation": "96a8056efa604339",
+    "families2": "88539b8f68ed5996", "families3": "b0cc107dcfc715e7",
+    "families4": "6ee4e16c674aa681", "family:few_vertex": "1fa9821c12261578",
+    "family:bar": "6ebd6e6c46fbb948", "family:bracket": "5056b349f62ecf17",
+    "family:key": "cf5ae1543d3505e9", "family:star_polygon": "ae97c2feeae87d4c",
+}
+_PINNED_VERTICES: dict[tuple[str, int], list[list[float]]] = {
+    ("test", 5): [[-0.03554571574312913, -0.00023885470750434904],
+                  [-0.03080842685724402, -0.0165689422805496],
+                  [0.01635921943313118, -0.011294565607620148],
+                  [0.031879709530232794, -0.003420257693719829],
+                  [0.03169792798274673, 0.011155689938129541],
+                  [0.010026942587835428, 0.019176775638505353]],
+    ("training", 1): [[0.011168322312052925, 0.01580207961045163],
+                      [0.009831156726891275, 0.023446927015400416],
+                      [-0.02074823289290389, 0.018098264674753825],
+                      [-0.013489334002026373, -0.023402335523539607],
+                      [0.017090055617768787, -0.018053673182893016],
+                      [0.016899031962745694, -0.01696155212504319],
+                      [0.021267516194144995, -0.01619745750495082],
+                      [0.015536806543452231, 0.016566174230543997]],
+    ("family:few_vertex", 1): [[-0.002599087827872379, -0.013540366535779544],
+                               [0.01805971855404111, -0.00029916138897694705],
+                               [-0.015460630726168732, 0.013839527924756484]],
+    ("test5", 5): [[-0.03438301665159198, 0.007199484662847084],
+                   [-0.022726546433720872, -0.017111650017088302],
+                   [-0.006975317173664439, -0.02726923704843246],
+                   [0.025071948873222477, -0.021514561879441604],
+                   [0.02947329860975885, 0.004265855316338285],
+                   [0.007197922322792552, 0.033069565552569145]],
+    ("families", 2): [[-0.0019284820652453322, -0.011498784082829179],
+                      [0.010637333467517385, 0.005526164071982037],
+                      [0.022222313006152468, -0.0030245060686597655],
+                      [0.028897705703577248, 0.006019730995806797],
+                      [-0.0027635976297185477, 0.029388383493030933],
+                      [-0.00943899032714332, 0.02034414642856436],
+                      [0.0021459892114917556, 0.011793476287922551],
+                      [-0.010419826321270961, -0.005231471866888662],
+                      [-0.022458182212630125, 0.0036538274052749092],
+                      [-0.02913357491005491, -0.005390409659191658],
+                      [0.0034344811286890486, -0.029428320419459315],
+                      [0.010109873826113842, -0.020384083354992755]],
+}
+
+
+def _digest(polys: list[np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for v in polys:
+        h.update(np.round(np.asarray(v), 10).tobytes())
+    return h.hexdigest()[:16]
+
+
+def test_named_sets_draw_the_pinned_objects() -> None:
+    assert set(_PINNED_DIGESTS) == set(R.SET_NAMES)
+    for name, digest in _PINNED_DIGESTS.items():
+        assert _digest(R.object_set(name, 10)) == digest, name
+    for (name, i), v in _PINNED_VERTICES.items():
+        np.testing.assert_allclose(R.object_set(name, i + 1)[i], v, rtol=0, atol=1e-12)
+
+
+def test_sets_are_data_in_config(tmp_path, monkeypatch) -> None:
+    assert tuple(config.load("objects")["sets"]) == R.SET_NAMES[:12]
+    assert R.seed_start("test5") == 7_000_000 and R.seed_start("training") == 0
+    with pytest.raises(ValueError, match="no mixed object set 'families'.*test, test2"):
+        R.seed_start("families")
+    cfg = yaml.safe_load((config.config_dir() / "objects.yaml").read_text())
+    cfg["sets"]["test"] = {"seed_start": 1_000_000, "family_offset": 0}
+    (tmp_path / "objects.yaml").write_text(yaml.safe_dump(cfg))
+    monkeypatch.setenv("FOURPIN_CONFIG_DIR", str(tmp_path))
+    config.load.cache_clear()
+    try:
+        with pytest.raises(ValueError, match="'test'.*one of seed_start or family_offset"):
+            R.object_set("test2", 1)
+    finally:
+        monkeypatch.undo()
+        config.load.cache_clear()

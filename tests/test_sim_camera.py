@@ -13,6 +13,8 @@ from fourpin.sim.camera import TopViewRenderer
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import objectness, polygon_from_image
 
+pytestmark = pytest.mark.physics  # PyBullet's TinyRenderer
+
 
 @pytest.fixture(scope="module")
 def renderer():

@@ -18,6 +18,8 @@ from fourpin.sequence import GraspSequence
 from fourpin.sim.cell import JOINT_NAMES, GraspCell
 from fourpin.sim.objects import frame_pose
 
+pytestmark = pytest.mark.physics  # the PyBullet cell
+
 
 @pytest.fixture(scope="module")
 def cell():

@@ -14,6 +14,8 @@ from fourpin.gripper import GripperParams
 from fourpin.planner import plan
 from fourpin.sim.disturbance import DisturbanceRig
 
+pytestmark = pytest.mark.physics  # the PyBullet disturbance rig
+
 
 @pytest.fixture(scope="module")
 def rig():

@@ -8,6 +8,8 @@ import pytest
 from fourpin.gripper import GripperParams
 from fourpin.sim.film import FilmedCell
 
+pytestmark = pytest.mark.physics  # a filmed PyBullet cell
+
 
 def test_frames_come_every_period_at_the_size_asked() -> None:
     cell = FilmedCell(10.0, (48, 32))

@@ -11,6 +11,8 @@ from fourpin import shapes
 from fourpin.sim.objects import ObjectFactory, frame_pose, planar_pose
 from fourpin.sim.pybullet_world import World
 
+pytestmark = pytest.mark.physics  # PyBullet bodies
+
 
 @pytest.fixture(scope="module")
 def factory():

@@ -15,6 +15,8 @@ from fourpin.sim import ur5e
 from fourpin.sim.gripper import FourPinGripper
 from fourpin.sim.pybullet_world import URDF_DIR, World
 
+pytestmark = pytest.mark.physics  # the URDFs in PyBullet
+
 NAMES = ("ur5e", "fourpin_gripper", "ur5e_fourpin")
 
 

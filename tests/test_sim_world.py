@@ -11,6 +11,8 @@ import pytest
 from fourpin import config
 from fourpin.sim.pybullet_world import World
 
+pytestmark = pytest.mark.physics  # the PyBullet world
+
 
 @pytest.mark.parametrize("iterations", [None, 7])
 def test_world_applies_time_step_and_solver_iterations(iterations):

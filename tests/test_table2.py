@@ -18,17 +18,19 @@ CONTRACT_KEYS = {"success_rate", "success_rate_5n", "planning_time_s"}
 def _trial(i: int, held: bool, held_5n: bool, t: float = 0.1, failure: str = "",
            beyond: tuple[bool, ...] = (), held_any: bool | None = None,
            held_5n_any: bool | None = None) -> Trial:
-    return Trial(i, 0, True, True, held, held_5n, beyond,
-                 held if held_any is None else held_any,
-                 held_5n if held_5n_any is None else held_5n_any, 1, t, (), failure, "")
+    return Trial(object=i, trial=0, planned=True, grasped=True, held=held, held_5n=held_5n,
+                 held_beyond=beyond, held_any=held if held_any is None else held_any,
+                 held_5n_any=held_5n if held_5n_any is None else held_5n_any, attempts=1,
+                 planning_time_s=t, drift=(), failure=failure, message="")
 
 
 def test_summarise_counts_rates_and_failures() -> None:
     trials = [_trial(0, True, True, 0.1, beyond=(True,)),
               _trial(1, True, False, 0.3, "disturbance", (False,)),
               _trial(2, False, False, 0.2, "contacts", (False,)),
-              Trial(3, 0, False, False, False, False, (False,), False, False, 1, math.nan,
-                    (), "no_grasp", "")]
+              Trial(object=3, trial=0, planned=False, grasped=False, held=False, held_5n=False,
+                    held_beyond=(False,), held_any=False, held_5n_any=False, attempts=1,
+                    planning_time_s=math.nan, drift=(), failure="no_grasp", message="")]
     res = summarise("planner", trials, 4, 1, 7, 5.0, 1, 2.0, (10.0,))
     assert CONTRACT_KEYS <= set(res)
     assert res["success_rate"] == 0.5 and res["success_rate_5n"] == 0.25
@@ -102,6 +104,7 @@ def _check_schema(res: dict, method: str, objects: int, trials: int) -> None:
     assert res["by_force"][0]["success_rate"] == res["success_rate"]
 
 
+@pytest.mark.physics
 def test_tiny_planner_run_through_the_cli(capsys: pytest.CaptureFixture[str],
                                           tmp_path: Path) -> None:
     out = tmp_path / "t2.json"
@@ -114,12 +117,14 @@ def test_tiny_planner_run_through_the_cli(capsys: pytest.CaptureFixture[str],
     assert json.loads(out.read_text()) == res
 
 
+@pytest.mark.physics
 def test_two_workers_run_every_trial() -> None:
     res = table2.run("planner", objects=2, trials=1, workers=2, progress=False)
     _check_schema(res, "planner", 2, 1)
     assert sorted(t["object"] for t in res["per_trial"]) == [0, 1]
 
 
+@pytest.mark.physics
 @pytest.mark.skipif(not (Path(__file__).parents[1] / "models" / "policy.zip").is_file(),
                     reason="no shipped policy (models/policy.zip) yet")
 def test_tiny_policy_run_with_the_shipped_policy() -> None:
@@ -128,17 +133,23 @@ def test_tiny_policy_run_with_the_shipped_policy() -> None:
     assert res["planned_rate"] == 1.0                       # the policy always answers
 
 
+@pytest.mark.physics
 @pytest.mark.skipif(not (Path(__file__).parents[1] / "models" / "policy.zip").is_file(),
                     reason="no shipped policy (models/policy.zip) yet")
 def test_policy_regrasps_after_a_close_that_misses_a_pin() -> None:
     from fourpin.random_objects import test_set
 
     # test object 96: the plain policy's first close misses a pin in all five trials
-    t = table2.Runner("plain_policy", attempts=2).trial(test_set(97)[96], 96, 2, 0, 5.0)
+    obj = test_set(97)[96]
+    once = table2.Runner("plain_policy", attempts=1).trial(obj, 96, 2, 0, 5.0)
+    assert (once.attempts, once.failure) == (1, "contacts") and not all(once.contacts)
+    t = table2.Runner("plain_policy", attempts=2).trial(obj, 96, 2, 0, 5.0)
     assert t.attempts == 2 and t.planned
-    assert t.held_5n <= t.held <= t.held_any
+    assert all(t.contacts) and t.failure != "contacts"      # the second close has four pins
+    assert t.params != once.params                          # ... and is another grasp
 
 
+@pytest.mark.physics
 def test_journal_resumes_and_refuses_other_settings(tmp_path: Path) -> None:
     journal = tmp_path / "t2.partial.jsonl"
     first = table2.run("planner", objects=1, trials=1, progress=False, journal=journal)

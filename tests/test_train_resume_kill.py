@@ -22,6 +22,8 @@ import yaml
 from fourpin import config
 from fourpin.learn import dataset, vae
 
+pytestmark = pytest.mark.training  # a training run, killed and resumed
+
 EVERY = 512       # episodes between checkpoints (one rollout)
 BUFFER = 512      # episodes per rollout (one progress.csv row each)
 

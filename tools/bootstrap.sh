@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Idempotent set-up of the embedded environment: .venv/ with ROS 2 Jazzy from the
 # ros-jazzy-* wheels (PyPI), the pinned dependencies (constraints.txt), the core
-# library (editable), the two documented wheel fixes, the `ros2` command, then
-# `colcon build`. Re-running it does only what changed (stamps under .venv/.stamps).
+# library and ros2lite (both editable), the two documented wheel fixes, the `ros2`
+# command, then `colcon build`. Re-running it does only what changed (stamps under
+# .venv/.stamps).
 # PYTHON=python3.X picks the interpreter (CPython 3.10..3.13: the wheels' range).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -25,13 +26,14 @@ fi
 mkdir -p "$stamps" "$root/log"
 pip=("$venv/bin/python" -m pip install -q --disable-pip-version-check -c "$root/constraints.txt")
 
-deps=$(hash_of requirements.txt constraints.txt pyproject.toml)
+deps=$(hash_of requirements.txt constraints.txt pyproject.toml ros2lite/pyproject.toml)
 if [ ! -f "$stamps/deps-$deps" ]; then
   say "installing pinned dependencies (ROS 2 Jazzy wheels, torch==2.13.0 CPU, ...)"
   # setuptools<80 first: colcon-core needs it and torch would otherwise upgrade it.
   "${pip[@]}" 'setuptools<80'
   "${pip[@]}" -r requirements.txt
   "${pip[@]}" --no-deps -e "$root"
+  "${pip[@]}" --no-deps -e "$root/ros2lite"   # the `ros2` command's code (ros2lite/)
   rm -f "$stamps"/deps-*
   touch "$stamps/deps-$deps"
 fi
@@ -59,8 +61,9 @@ if ! command -v cc >/dev/null && ! command -v gcc >/dev/null; then
   exit 1
 fi
 
-# The ros2 command: ros2cli is not on PyPI, so the venv gets fourpin's ros2lite, unless
-# a real ros2cli is importable (a sourced system ROS 2); then that one is used.
+# The ros2 command: ros2cli is not on PyPI, so the venv gets fourpin's ros2lite (its
+# launcher tools/ros2 runs `python -m ros2lite`), unless a real ros2cli is importable (a
+# sourced system ROS 2); then that one is used.
 if ! "$venv/bin/python" -c "import ros2cli" 2>/dev/null; then
   cmp -s "$root/tools/ros2" "$venv/bin/ros2" || install -m 755 "$root/tools/ros2" "$venv/bin/ros2"
 elif cmp -s "$root/tools/ros2" "$venv/bin/ros2"; then

@@ -7,20 +7,20 @@ latest ``/camera/image_raw``; scorers and plans are cached per polygon so that a
 query is a lookup. Invalid requests answer ``success: false`` with the reason, checked
 before any work (a polygon's vertex count first: ``limits`` of config/objects.yaml).
 
-Threads: a multi-threaded executor runs /plan_grasp in a reentrant callback group, so a
-plan (~0.4 s for a 512-vertex polygon) never holds up /gqs, the camera or the refusal of
-another client's bad request. Plans run one at a time (more would only share the GIL and
-the cores, and slow every other callback) and build their own scorers; /gqs runs one
-request at a time (its scorers' caches are not thread-safe).
+Threads: one single-threaded executor takes messages and requests; the work of a request
+runs on a worker thread while its coroutine callback waits, so a plan (~0.4 s for a
+512-vertex polygon) never holds up /gqs, the camera or the refusal of another client's bad
+request. One worker plans, one at a time (more would only share the GIL and the cores) with
+its own scorers; one evaluates /gqs, one request at a time (its scorers' caches are not
+thread-safe). rclpy's multi-threaded executor is not used: idle, beside a sim_node's /clock,
+it costs four times the CPU of the single-threaded one (``fourpin_ros.node.in_thread``).
 """
 
 from __future__ import annotations
 
 import hashlib
-import threading
 import time
-from collections import OrderedDict
-from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -32,10 +32,9 @@ from fourpin_ros.conversions import (
     points_to_msgs,
     polygon_key,
 )
-from fourpin_ros.node import declare_parameters, run_node, serve
+from fourpin_ros.node import declare_parameters, in_thread, run_node, serve_async
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
@@ -44,42 +43,11 @@ from fourpin import polygon as fp_polygon
 from fourpin import shapes
 from fourpin.gqs import GraspScorer
 from fourpin.gripper import GripperParams
+from fourpin.lru import LruCache
 from fourpin.planner import PlannedGrasp, plan
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
-
-# Executor threads: /gqs, the camera and THREADS - 2 /plan_grasp requests (one planning,
-# the others checked and waiting for it); a thread waiting costs nothing
-THREADS = 16
-
-
-class LruCache:
-    """A small thread-safe least-recently-used mapping from keys to lazily built values."""
-
-    def __init__(self, size: int) -> None:
-        """Keep at most ``size`` entries."""
-        self.size = size
-        self._items: OrderedDict[str, Any] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(self, key: str, build: Callable[[], Any]) -> Any:
-        """Return the value of ``key``, building (and caching) it on a miss."""
-        with self._lock:
-            if key in self._items:
-                self._items.move_to_end(key)
-                return self._items[key]
-        value = build()  # unlocked: a slow build must not hold up the other threads
-        with self._lock:
-            self._items[key] = value
-            while len(self._items) > self.size:
-                self._items.popitem(last=False)
-        return value
-
-    def __len__(self) -> int:
-        """Return the number of cached entries."""
-        with self._lock:
-            return len(self._items)
 
 
 class GqsNode(Node):
@@ -94,22 +62,29 @@ class GqsNode(Node):
                 read_only=True,
                 integer_range=[IntegerRange(from_value=1, to_value=4096, step=1)])})
         size = self.get_parameter('cache_size').value
-        self._scorers = LruCache(size)
-        self._plans = LruCache(size)
+        self._scorers: LruCache[str, GraspScorer] = LruCache(size)
+        self._plans: LruCache[str, PlannedGrasp | None] = LruCache(size)
         self._camera = CameraModel.from_config()
         self._image: Image | None = None
         self._camera_poly: tuple[bytes, np.ndarray] | None = None
-        self._planning = threading.Lock()
+        self._evaluator = ThreadPoolExecutor(1, thread_name_prefix='gqs')
+        self._planner = ThreadPoolExecutor(1, thread_name_prefix='plan_grasp')
         self.create_subscription(Image, 'camera/image_raw', self._on_image,
                                  qos_profile_sensor_data)
-        self.create_service(EvaluateGrasp, 'gqs', self._on_gqs,
-                            callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(PlanGrasp, 'plan_grasp', self._on_plan,
-                            callback_group=ReentrantCallbackGroup())
+        # reentrant: a request waiting for its worker holds no other back
+        group = ReentrantCallbackGroup()
+        self.create_service(EvaluateGrasp, 'gqs', self._on_gqs, callback_group=group)
+        self.create_service(PlanGrasp, 'plan_grasp', self._on_plan, callback_group=group)
         self.get_logger().info('serving /gqs and /plan_grasp')
 
     def _on_image(self, msg: Image) -> None:
         self._image = msg
+
+    def destroy_node(self) -> None:
+        """Stop the workers (a running request finishes), then destroy the node."""
+        self._evaluator.shutdown(cancel_futures=True)
+        self._planner.shutdown(cancel_futures=True)
+        super().destroy_node()
 
     def _object(self, shape: str, poly_msg: Any, use_camera: bool) -> tuple[str, np.ndarray]:
         """Resolve a request's object to (cache key, validated polygon); ValueError if bad."""
@@ -129,7 +104,7 @@ class GqsNode(Node):
         return polygon_key(poly), poly
 
     def _camera_polygon(self) -> np.ndarray:
-        """Cross-section in the camera's {G} from the latest image (cached per frame)."""
+        """Cross-section in the camera's {G} from the latest image (a few ms; per frame)."""
         if self._image is None:
             raise ValueError('no camera image received yet on /camera/image_raw')
         rgb = msg_to_image(self._image)
@@ -142,41 +117,46 @@ class GqsNode(Node):
         return self._scorers.get(key, lambda: GraspScorer(poly, validated=True))
 
     def _plan(self, poly: np.ndarray) -> PlannedGrasp | None:
-        with self._planning:    # its own scorer: /gqs's may be in use on the /gqs thread
-            return plan(poly, GraspScorer(poly, validated=True))
+        # its own scorer: /gqs's may be in use on the /gqs worker
+        return plan(poly, GraspScorer(poly, validated=True))
 
-    def _on_gqs(self, req: EvaluateGrasp.Request,
-                res: EvaluateGrasp.Response) -> EvaluateGrasp.Response:
-        def work() -> str:
+    async def _on_gqs(self, req: EvaluateGrasp.Request,
+                      res: EvaluateGrasp.Response) -> EvaluateGrasp.Response:
+        async def work() -> str:
+            # the whole request is checked here, at once; only the scoring waits its turn
             if not all_finite(req.x, req.y, req.gamma):
                 raise ValueError(f'object pose is not finite: x={req.x:.4g} y={req.y:.4g} '
                                  f'gamma={req.gamma:.4g}')
             params = GripperParams(req.p1, req.p2, req.q, req.r).validate()
             key, poly = self._object(req.shape, req.polygon, req.use_camera)
-            ev = self._scorer(key, poly).evaluate(params, (req.x, req.y, req.gamma))
+            scorer = self._scorer
+            ev = await in_thread(self, self._evaluator, lambda: scorer(key, poly).evaluate(
+                params, (req.x, req.y, req.gamma)))
             res.reward, res.gqs = float(ev.reward), float(ev.gqs)
             res.form_closure = bool(ev.form_closure)
             res.on_contour = [bool(b) for b in ev.on_contour]
             res.distances = np.asarray(ev.distances, dtype=float)
             res.pins = points_to_msgs(ev.pins)
             return f'reward {res.reward:.6f}, form closure {res.form_closure}'
-        return serve(self, 'gqs', work, res)
+        return await serve_async(self, 'gqs', work, res)
 
-    def _on_plan(self, req: PlanGrasp.Request, res: PlanGrasp.Response) -> PlanGrasp.Response:
-        def work() -> str:
+    async def _on_plan(self, req: PlanGrasp.Request,
+                       res: PlanGrasp.Response) -> PlanGrasp.Response:
+        async def work() -> str:
             key, poly = self._object(req.shape, req.polygon, req.use_camera)
             t0 = time.perf_counter()
-            best = self._plans.get(key, lambda: self._plan(poly))
+            best = await in_thread(self, self._planner,
+                                   lambda: self._plans.get(key, lambda: self._plan(poly)))
             if best is None:
                 raise ValueError('no form-closure grasp exists within the gripper ranges')
             res.grasp = grasp_to_msg(best)
             return f'gqs {best.gqs:.3f} ({time.perf_counter() - t0:.3f} s)'
-        return serve(self, 'plan_grasp', work, res)
+        return await serve_async(self, 'plan_grasp', work, res)
 
 
 def main(args: list[str] | None = None) -> None:
     """Run gqs_node until Ctrl-C or shutdown."""
-    run_node(GqsNode, 'gqs_node', args, lambda: MultiThreadedExecutor(num_threads=THREADS))
+    run_node(GqsNode, 'gqs_node', args)
 
 
 if __name__ == '__main__':

@@ -23,6 +23,8 @@ from fourpin import shapes
 from fourpin.gripper import default_spec
 from fourpin_msgs.srv import EvaluateGrasp
 
+pytestmark = pytest.mark.graph  # a real gqs_node process
+
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 2) % 232
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 SPEC = default_spec()

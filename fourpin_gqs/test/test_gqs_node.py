@@ -19,6 +19,8 @@ from fourpin import gripper, shapes
 from fourpin import polygon as fp_polygon
 from fourpin_msgs.srv import EvaluateGrasp, PlanGrasp
 
+pytestmark = pytest.mark.graph  # a real gqs_node process
+
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 1) % 232
 
 

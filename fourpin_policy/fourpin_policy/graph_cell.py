@@ -202,7 +202,7 @@ class GraphCell:
 
     def call(self, client: Any, request: Any, inputs: tuple[str, ...] = ()) -> Any:
         """
-        Call a service from inside a callback (other threads spin the response).
+        Call a service from a trial thread (the executor thread takes the response).
 
         TimeoutError when it is not there, vanishes from the graph while it should answer
         (its node died: DDS drops it within its lease, ~1.5 s with env.sh's profile), when
@@ -408,14 +408,18 @@ class GraphCell:
         """Return the simulator's certification of the grasp as it is."""
         r = self._sim_call(self._disturb_cli, Disturb.Request(
             certify=True, seed_sequence=[int(v) for v in seed]))
-        # the service reports the largest motion over the pushes, not each push
-        worst = PushOutcome((r.force, 0.0), (0.0, 0.0), r.displacement, r.rotation, r.held)
-        return Certification(bool(r.held), bool(r.form_closure), (), (0.0, 0.0), (worst,))
+        pushes = tuple(PushOutcome((f.x, f.y), (o.x, o.y), float(d), float(a), bool(h))
+                       for f, o, d, a, h in zip(r.push_forces, r.push_offsets,
+                                                r.push_displacements, r.push_rotations,
+                                                r.push_held, strict=True))
+        # the service does not report the contacts and relaxation of the frictionless close
+        return Certification(bool(r.held), bool(r.form_closure), (), (0.0, 0.0), pushes)
 
     def stage(self, name: str) -> None:
         """Enter stage ``name``: tell the goal, or stop here when it was canceled."""
         if self.cancelled():
             raise Canceled(f'canceled before {name}')
+        self.node.get_logger().debug(f'stage {name}')    # a wall-clock timeline in the log
         self.on_stage(name)
 
     def publish(self, pub: Any, msg: Any) -> None:

@@ -36,16 +36,16 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from fourpin_ros.conversions import msg_to_polygon, polygon_to_msg
-from fourpin_ros.processes import NodeDied, Processes
-from rclpy.action import ActionClient
+from fourpin_ros.conversions import msg_to_polygon, polygon_to_msg, result_to_trial
+from fourpin_ros.processes import ClientGraph, NodeDied, Processes
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 
 from fourpin import config, shapes
 from fourpin.evaluation import table2 as _table2
 from fourpin.evaluation.contact_sheet import Panel, contact_sheet
 from fourpin.planar import uniform_pose
+from fourpin.provenance import command_line
+from fourpin.sequence import Trial
 from fourpin_msgs.action import ExecuteGrasp
 from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import Disturb, EvaluateGrasp, GraspState, PlanGrasp, SpawnObject
@@ -53,68 +53,30 @@ from fourpin_msgs.srv import Disturb, EvaluateGrasp, GraspState, PlanGrasp, Spaw
 # (package, executable) of the cell's nodes, in start order.
 NODES = (('fourpin_sim', 'sim_node'), ('fourpin_gqs', 'gqs_node'),
          ('fourpin_policy', 'grasp_node'))
-# Services that must be available before the cell is ready (and the grasp action).
+# Services that must be available before the cell is ready (and the grasp action):
+# (type, name), as ClientGraph.wait_ready takes them.
 SERVICES = ((SpawnObject, 'sim/spawn_object'), (Disturb, 'sim/disturb'),
             (GraspState, 'sim/grasp_state'), (EvaluateGrasp, 'gqs'), (PlanGrasp, 'plan_grasp'))
 GRASP = 'fourpin/execute_grasp'
 
 
-class CellClient(Node):
+class CellClient(ClientGraph):
     """The cell's client side: waits for the graph and runs grasp trials through it."""
 
-    def __init__(self, procs: Processes) -> None:
-        """Create clients for the cell's services."""
-        super().__init__('grasp_cell')
-        self._procs = procs
-        self._cell_clients = {name: self.create_client(srv, name) for srv, name in SERVICES}
-        self._grasp = ActionClient(self, ExecuteGrasp, GRASP)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        """Take :class:`ClientGraph`'s arguments (``CellClient.create`` makes them)."""
+        super().__init__(*args, **kwargs)
         self.panels: list[Panel] = []       # the contact sheet's: one per grasp, in order
-
-    def wait_ready(self, timeout: float) -> None:
-        """Block until every service is available; TimeoutError naming the missing ones."""
-        deadline = time.monotonic() + timeout
-        while True:
-            self._procs.check()
-            missing = [n for n, c in self._cell_clients.items() if not c.service_is_ready()]
-            if not self._grasp.server_is_ready():
-                missing.append(f'{GRASP} (action)')
-            if not missing:
-                return
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"services not available after {timeout:.0f} s: "
-                                   f"{', '.join(missing)}")
-            rclpy.spin_once(self, timeout_sec=0.2)
-
-    def _wait(self, future: Any, what: str, timeout: float) -> Any:
-        """Spin until ``future`` is done, watching the node processes; TimeoutError."""
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            self._procs.check()
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{what} did not answer within {timeout:.0f} s')
-            rclpy.spin_once(self, timeout_sec=0.1)
-        return future.result()
-
-    def call(self, name: str, request: Any, timeout: float) -> Any:
-        """Call a service, watching the node processes; TimeoutError after ``timeout`` s."""
-        future = self._cell_clients[name].call_async(request)
-        try:
-            return self._wait(future, name, timeout)
-        except TimeoutError:
-            self._cell_clients[name].remove_pending_request(future)
-            raise
 
     def grasp(self, goal: ExecuteGrasp.Goal, timeout: float) -> ExecuteGrasp.Result:
         """Run the grasp action; its stages go to stderr as feedback arrives."""
-        def stage(msg: Any) -> None:
-            print(f'[grasp_cell]   {msg.feedback.stage} ({msg.feedback.elapsed:.1f} s)',
-                  file=sys.stderr)
+        def stage(feedback: Any) -> None:
+            print(f'[grasp_cell]   {feedback.stage} ({feedback.elapsed:.1f} s)', file=sys.stderr)
 
-        handle = self._wait(self._grasp.send_goal_async(goal, feedback_callback=stage),
-                            GRASP, timeout)
-        if not handle.accepted:
+        _status, res = self.send_goal(ExecuteGrasp, GRASP, goal, timeout, feedback=stage)
+        if res is None:
             return ExecuteGrasp.Result(success=False, message=f'{GRASP} rejected the goal')
-        return self._wait(handle.get_result_async(), GRASP, timeout).result
+        return res
 
     def trial(self, shape: str, seed: int, pose: tuple[float, float, float], method: str,
               disturbance: float, timeout: float) -> dict[str, Any]:
@@ -124,7 +86,7 @@ class CellClient(Node):
         ``shape`` names a paper shape; '' spawns the seeded random object ``seed``.
         """
         x, y, yaw = pose
-        spawn = self.call('sim/spawn_object', SpawnObject.Request(
+        spawn = self.call(SpawnObject, 'sim/spawn_object', SpawnObject.Request(
             shape=shape, seed=seed, random_pose=False, x=x, y=y, yaw=yaw, reset_robot=True),
             timeout)
         if not spawn.success:
@@ -141,18 +103,16 @@ class CellClient(Node):
                 'message': res.message}
 
     def table2_trial(self, poly: np.ndarray, index: int, k: int, seed: int, method: str,
-                     force: float, timeout: float) -> Any:
+                     force: float, timeout: float) -> Trial:
         """
         Run trial ``k`` of object ``index`` (polygon ``poly``, m) as ``fourpin table2`` does.
 
         The object stands at the trial's seeded pose, the robot reset; the goal carries the
         trial's seeds. Returns the :class:`fourpin.sequence.Trial` of the result.
         """
-        from fourpin.sequence import Trial
-
         area = config.load('sim')['objects']['spawn_area']
         x, y, yaw = uniform_pose(np.random.default_rng([seed, index, k, 0]), area)
-        spawn = self.call('sim/spawn_object', SpawnObject.Request(
+        spawn = self.call(SpawnObject, 'sim/spawn_object', SpawnObject.Request(
             polygon=polygon_to_msg(poly), x=x, y=y, yaw=yaw, reset_robot=True), timeout)
         if not spawn.success:
             raise ValueError(f'object {index}: spawn failed: {spawn.message}')
@@ -160,21 +120,9 @@ class CellClient(Node):
                                            seed=seed, object_index=index, trial=k), timeout)
         if not res.success:
             raise ValueError(f'object {index} trial {k}: {res.message}')
-        r = res.result
         self.panels.append(sheet_panel(f'object {index}, trial {k}',
-                                       msg_to_polygon(spawn.polygon), r))
-        planned = r.failure not in ('vision', 'no_grasp')
-        return Trial(object=index, trial=k, planned=planned, grasped=r.grasped, held=r.held,
-                     held_5n=r.held_under_disturbance, held_beyond=(), held_any=r.held_any,
-                     held_5n_any=r.held_under_disturbance_any, attempts=1,
-                     planning_time_s=r.planning_time_s if planned else float('nan'),
-                     drift=(), failure=r.failure, message=res.message,
-                     certified=r.certified, reached_closure=r.reached_closure,
-                     params=(r.grasp.p1, r.grasp.p2, r.grasp.q, r.grasp.r),
-                     pose=(r.grasp.x, r.grasp.y, r.grasp.gamma),
-                     contacts=tuple(bool(c) for c in r.contacts),
-                     object_pose=(r.object_in_gripper.x, r.object_in_gripper.y,
-                                  r.object_in_gripper.theta))
+                                       msg_to_polygon(spawn.polygon), res.result))
+        return result_to_trial(res.result, index, k, res.message)
 
 
 def sheet_panel(name: str, polygon: np.ndarray, r: GraspResult) -> Panel:
@@ -201,8 +149,10 @@ def object_list(spec: str) -> list[tuple[str, int]]:
     Shape names stand for themselves (seed unused); ``random:N`` gives the first N
     held-out random objects (shape '', their generator seeds). ValueError if unknown.
     """
+    from fourpin.random_objects import seed_start
+
     out: list[tuple[str, int]] = []
-    start = int(config.load('objects')['random']['test_seed_start'])
+    start = seed_start('test')
     for item in spec.split(','):
         if item.startswith('random:'):
             n = item.split(':', 1)[1]
@@ -348,7 +298,7 @@ def table2_result(args: argparse.Namespace, trials: list[Any], wall_s: float,
         res['policy_sha256'] = _table2.policy_sha256(
             None if args.policy is None else str(args.policy))
     res['through'] = 'ros graph (grasp_cell)'
-    res['command'] = ' '.join(['ros2 run fourpin_policy grasp_cell', *sys.argv[1:]])
+    res['command'] = command_line('ros2 run fourpin_policy grasp_cell')
     return res
 
 
@@ -381,9 +331,9 @@ def main(argv: list[str] | None = None) -> int:
             node_args['grasp_node'] += ['-p', 'allow_untrusted_policy:=true']
         for pkg, exe in NODES:
             procs.start(pkg, exe, node_args.get(exe))
-        client = CellClient(procs)
+        client = CellClient.create(procs, 'grasp_cell')
         print(f'[grasp_cell] starting nodes (logs in {log_dir}) ...', file=sys.stderr)
-        client.wait_ready(args.ready_timeout)
+        client.wait_ready(SERVICES, [(ExecuteGrasp, GRASP)], args.ready_timeout)
         print('[grasp_cell] ready', file=sys.stderr)
         if args.set is not None:
             t0 = time.monotonic()
@@ -410,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         procs.stop()
         bag.close()
         if client is not None:
-            client.destroy_node()
+            client.close()
         rclpy.try_shutdown()
     if trials:
         res = table2_result(args, trials, wall if rc == 0 else float('nan'), walls)

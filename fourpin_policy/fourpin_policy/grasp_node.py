@@ -4,16 +4,12 @@ grasp_node: grasp trials through the ROS graph, with the learned policy or the p
 The action ``fourpin/execute_grasp`` (and its service twin) runs one trial of the core
 grasp sequence, :class:`fourpin.sequence.GraspSequence`, the same code and config values
 as ``fourpin table2`` in-process: locate, view, plan, approach, close, lift, hold, push,
-certify, then release. The sequence runs on :class:`fourpin_policy.graph_cell.GraphCell`,
-the cell as the ROS graph shows it (the UR driver's FollowJointTrajectory action, the
-gripper's command topic, the camera with its camera_info and TF, the simulator's
-services; every wait closed-loop on what the robot reports). This node holds the
-parameters, the action and the results:
+certify, then release, on :class:`fourpin_policy.graph_cell.GraphCell` (the cell as the
+ROS graph shows it). This node holds the parameters, the action and the results:
 
-- ``method`` ``policy`` runs the learned method on the view image (VAE+PPO proposals aimed
-  at their valleys' bottoms), ``plain_policy`` the VAE+PPO action alone, ``planner`` calls
-  ``plan_grasp`` with the cross-section recovered from the image
-  (``fourpin.methods.GraspMethod``);
+- ``method``: ``policy`` (VAE+PPO proposals aimed at their valleys' bottoms), ``plain_policy``
+  (the VAE+PPO action alone) or ``planner`` (``plan_grasp`` on the cross-section recovered
+  from the view image), as :class:`fourpin.methods.GraspMethod` runs them;
 - a goal's ``seed``, ``object_index`` and ``trial`` give the trial the seeds of
   ``fourpin table2`` (its pushes and certification);
 - the goal ends SUCCEEDED when the object was held (``certified`` is in the result),
@@ -21,8 +17,7 @@ parameters, the action and the results:
   the arm is stopped through its controller and the palms open;
 - the outcome is the result and is published on ``fourpin/grasp_result`` (object name from
   the simulator's latched ``sim/object``); each plan is shown on ``fourpin/grasp_markers``
-  (latched ``MarkerArray`` in {G}: the outline seen, the planned pins, the palms, the GQS;
-  the outcome added when the trial ends; cleared when the next trial starts).
+  (latched, :mod:`fourpin_ros.markers`), its outcome added when the trial ends.
 
 Names are relative: a namespace (``--ros-args -r __ns:=/cell1``) moves the whole cell. The
 waits count in the cell's time (the stamps of ``joint_states``), so the node's own clock
@@ -31,45 +26,35 @@ waits count in the cell's time (the stamps of ``joint_states``), so the node's o
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 import traceback
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
-from fourpin_ros.conversions import points_to_msgs, polygon_to_msg
-from fourpin_ros.markers import clear_markers, grasp_markers
-from fourpin_ros.node import declare_parameters, run_node
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from fourpin_ros.conversions import goal_to_trial, polygon_to_msg, trial_to_result
+from fourpin_ros.markers import add_outcome, clear_markers, plan_markers
+from fourpin_ros.node import declare_parameters, float_range, in_thread, run_node
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from visualization_msgs.msg import MarkerArray
 
 from fourpin import config, kinematics
-from fourpin import polygon as fp_polygon
-from fourpin.gqs import GraspScorer
-from fourpin.gripper import GripperParams, default_spec, pins_from_params
+from fourpin.gripper import GripperParams, default_spec
 from fourpin.methods import METHODS, POLICY_METHODS, GraspMethod
-from fourpin.planar import inverse
 from fourpin.sequence import GraspSequence, Plan
-from fourpin.vision.contour import polygon_from_image
 from fourpin_msgs.action import ExecuteGrasp as ExecuteGraspAction
-from fourpin_msgs.msg import Grasp, GraspResult
+from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import ExecuteGrasp, PlanGrasp
 from fourpin_policy.graph_cell import Canceled, GraphCell
 
 EXECUTE = 'fourpin/execute_grasp'  # the action, and its service twin
-
-
-def _float_param(lo: float, hi: float, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, floating_point_range=[
-        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
 
 
 class GraspNode(Node):
@@ -78,8 +63,7 @@ class GraspNode(Node):
     def __init__(self) -> None:
         """Declare parameters, topics, clients and the /fourpin/execute_grasp service."""
         super().__init__('grasp_node')
-        sim = config.load('sim')   # the grasp sequence's values, as in-process
-        self._sim_cfg = sim
+        self._sim_cfg = sim = config.load('sim')   # the grasp sequence's values, as in-process
         declare_parameters(self, 'fourpin_policy', 'grasp_node', {
             'method': ParameterDescriptor(
                 description='How the grasp is chosen: policy (VAE+PPO proposals aimed at '
@@ -98,14 +82,14 @@ class GraspNode(Node):
                             '<arm_controller>/follow_joint_trajectory moves the arm (relative '
                             'names; the UR driver\'s scaled_joint_trajectory_controller).',
                 read_only=True),
-            'motion_timeout': _float_param(1.0, 600.0, 'Wall-clock guard of each wait, s (a '
-                                           'motion adds its duration over the speed '
-                                           'scaling).'),
-            'arrival_timeout': _float_param(
+            'motion_timeout': float_range(1.0, 600.0, 'Wall-clock guard of each wait, s (a '
+                                          'motion adds its duration over the speed '
+                                          'scaling).'),
+            'arrival_timeout': float_range(
                 0.1, 600.0, 'Cell time after a trajectory\'s end the arm may take to reach its '
                 'target (the goal\'s goal_time_tolerance); later, the controller reports it '
                 'held up and the trial goes on from there, s.'),
-            'input_timeout': _float_param(
+            'input_timeout': float_range(
                 0.2, 60.0, 'Wall-clock silence of joint_states or the camera (while waited '
                 'on), or of a service being called, that fails the running trial, s.'),
         })
@@ -122,6 +106,8 @@ class GraspNode(Node):
         self._plan_cli = self.create_client(PlanGrasp, 'plan_grasp',
                                             callback_group=ReentrantCallbackGroup())
         self._busy = threading.Lock()       # one trial at a time, goal or service request
+        # trials wait on threads of their own (a second is refused at once, not queued)
+        self._trials = ThreadPoolExecutor(2, thread_name_prefix='trial')
         self._reserved: bytes | None = None  # the accepted goal that holds _busy, not yet run
         trials = ReentrantCallbackGroup()
         ActionServer(self, ExecuteGraspAction, EXECUTE, self._on_goal,
@@ -135,10 +121,6 @@ class GraspNode(Node):
             except ValueError as e:
                 self.get_logger().warn(f'{e}; policy trials will fail until it exists')
         self.get_logger().info('serving /fourpin/execute_grasp')
-
-    def _now(self) -> float:
-        """Return the node's clock, s (simulated time with use_sim_time)."""
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Refuse an unknown ``method`` at run time (ranges are checked by rclpy)."""
@@ -176,9 +158,8 @@ class GraspNode(Node):
                                    f'{res.message}')
             return None
         g = res.grasp
-        q_open = self._spec.ranges['q'][1]
-        return (GripperParams(g.p1, g.p2, q_open, g.r), (g.x, g.y, g.gamma), dt, 'planner',
-                0.0)
+        return Plan(params=GripperParams(g.p1, g.p2, self._spec.ranges['q'][1], g.r),
+                    pose=(g.x, g.y, g.gamma), planning_time_s=dt, source='planner', depth=0.0)
 
     def _sequence(self, method: str) -> GraspSequence:
         """Build the grasp sequence of ``method`` on the graph's cell (markers per plan)."""
@@ -194,28 +175,17 @@ class GraspNode(Node):
         seq = GraspSequence(self.cell, plan, sim_config=self._sim_cfg)
         return seq
 
-    def _run_trial(self, seq: GraspSequence, method: str, req: Any,
+    def _run_trial(self, seq: GraspSequence, method: str, args: tuple,
                    result: GraspResult) -> str:
-        """Run the core grasp sequence through the graph; fill ``result`` from its trial."""
+        """Run one trial (``args``: :func:`goal_to_trial`) on the graph; fill ``result``."""
         self._markers = None
         self._marker_pub.publish(clear_markers())       # the last trial's plan goes
-        t = seq.trial(req.object_index, req.trial, req.seed,
-                      req.disturbance_n if req.disturb else 0.0)
+        index, k, seed, force = args
+        t = seq.trial(index, k, seed, force or 0.0)
         if t.held:                     # else the safe stop puts the object down
             self.cell.stage('release')
             seq.release()
-        result.planning_time_s = t.planning_time_s if t.planned else 0.0
-        result.held, result.held_under_disturbance = t.held, t.held_5n and req.disturb
-        result.held_any = t.held_any
-        result.held_under_disturbance_any = t.held_5n_any and req.disturb
-        result.certified, result.reached_closure = t.certified, t.reached_closure
-        result.grasped, result.failure = t.grasped, t.failure
-        result.disturbance_n = float(req.disturbance_n) if req.disturb else 0.0
-        if t.contacts:
-            result.contacts = list(t.contacts)
-            result.object_in_gripper.x, result.object_in_gripper.y = t.object_pose[:2]
-            result.object_in_gripper.theta = t.object_pose[2]
-            self._fill_grasp(result.grasp, GripperParams(*t.params), t.pose)
+        trial_to_result(t, force, self._spec.pin_radius, result)
         return (f'{method}: held={result.held} held_under_disturbance='
                 f'{result.held_under_disturbance} certified={result.certified} '
                 f"({t.failure or 'all stages passed'}: {t.message})")
@@ -230,35 +200,13 @@ class GraspNode(Node):
             return f'could not make the cell safe: {e}'
 
     def _show_plan(self, rgb: np.ndarray, planned: Plan, depth: float) -> None:
-        """
-        Publish the markers of a plan: the outline seen, the planned pins, its GQS.
-
-        Outside the timed planning (Eq. 5 on the recovered outline: the score the plan is
-        judged by, ~25 ms); an outline that cannot be recovered or scored shows no outline.
-        """
-        params, pose, _dt, source, _depth = planned
-        try:
-            seen = polygon_from_image(rgb, self.cell.camera_model())   # in the view frame {V}
-            ev = GraspScorer(seen).evaluate(params, pose)
-            outline = fp_polygon.transform(seen, *pose)
-            text = (f'{source}: GQS {ev.gqs:.3f}, '
-                    f"{'form closure' if ev.form_closure else 'no closure'}")
-        except ValueError as e:
-            self.get_logger().info(f'grasp markers without a GQS: {e}')
-            outline, text = np.zeros((1, 2)), f'{source}: no GQS ({e})'
-        self._markers = grasp_markers(
-            self._sim_cfg['frames']['gripper'], self.get_clock().now().to_msg(), outline,
-            depth, pins_from_params(params.as_array()), self._spec.pin_radius,
-            self._spec.pin_length, text)
+        """Publish the markers of a plan (outside the timed planning: its GQS, ~25 ms)."""
+        self._markers, why = plan_markers(
+            self._sim_cfg['frames']['gripper'], self.get_clock().now().to_msg(), rgb,
+            self.cell.camera_model(), planned, depth, self._spec)
+        if why:
+            self.get_logger().info(f'grasp markers without a GQS: {why}')
         self._marker_pub.publish(self._markers)
-
-    def _fill_grasp(self, msg: Grasp, params: GripperParams, pose: tuple) -> None:
-        """Fill the executed grasp: closed params, {V} (the image's object frame) in {G}."""
-        msg.p1, msg.p2, msg.q, msg.r = (float(v) for v in params.as_array())
-        msg.x, msg.y, msg.gamma = (float(v) for v in pose)
-        pins_v = fp_polygon.transform(pins_from_params(params.as_array()), *inverse(pose))
-        msg.pins = points_to_msgs(pins_v)
-        msg.pin_radius = self._spec.pin_radius
 
     # --- the action and its service twin ---------------------------------------------
     def _on_goal_request(self, goal: Any) -> GoalResponse:
@@ -266,29 +214,24 @@ class GraspNode(Node):
         return GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT
 
     def _on_goal_accepted(self, handle: Any) -> None:
-        """
-        Take the trial for a goal as it is accepted, then schedule its execution.
-
-        Taken only when the execution starts, a goal that arrives before the executor runs
-        the first goal's callback would be accepted too.
-        """
+        """Take the trial as the goal is accepted (not later: a second goal could pass)."""
         if self._busy.acquire(blocking=False):
             self._reserved = bytes(handle.goal_id.uuid)
         handle.execute()
 
-    def _on_goal(self, handle: Any) -> ExecuteGraspAction.Result:
+    async def _on_goal(self, handle: Any) -> ExecuteGraspAction.Result:
         """Run the goal's trial, publishing the stages as feedback; a cancel stops it."""
         reserved = self._reserved == bytes(handle.goal_id.uuid)
         if reserved:
             self._reserved = None
-        t0 = self._now()
+        t0 = self.get_clock().now()   # the node's clock (simulated with use_sim_time)
 
         def stage(name: str) -> None:
-            handle.publish_feedback(ExecuteGraspAction.Feedback(stage=name,
-                                                                elapsed=self._now() - t0))
+            elapsed = (self.get_clock().now() - t0).nanoseconds * 1e-9
+            handle.publish_feedback(ExecuteGraspAction.Feedback(stage=name, elapsed=elapsed))
 
-        ok, message, result = self._execute(handle.request, stage,
-                                            lambda: handle.is_cancel_requested, reserved)
+        ok, message, result = await in_thread(self, self._trials, lambda: self._execute(
+            handle.request, stage, lambda: handle.is_cancel_requested, reserved))
         if handle.is_cancel_requested:
             handle.canceled()
         elif result.held:      # SUCCEEDED means held; certified is in the result
@@ -297,11 +240,11 @@ class GraspNode(Node):
             handle.abort()
         return ExecuteGraspAction.Result(success=ok, message=message, result=result)
 
-    def _on_execute(self, req: ExecuteGrasp.Request,
-                    res: ExecuteGrasp.Response) -> ExecuteGrasp.Response:
+    async def _on_execute(self, req: ExecuteGrasp.Request,
+                          res: ExecuteGrasp.Response) -> ExecuteGrasp.Response:
         """Serve the action as a plain service (no feedback, no cancel): ros2 service call."""
-        res.success, res.message, res.result = self._execute(req, lambda _s: None,
-                                                             lambda: False)
+        res.success, res.message, res.result = await in_thread(
+            self, self._trials, lambda: self._execute(req, lambda _s: None, lambda: False))
         return res
 
     def _execute(self, req: Any, stage: Callable[[str], None], cancelled: Callable[[], bool],
@@ -320,14 +263,9 @@ class GraspNode(Node):
         try:
             method = self._check_method(req.method or self.get_parameter('method').value)
             result.method = method
-            if req.disturb and not (math.isfinite(req.disturbance_n)
-                                    and 0.0 <= req.disturbance_n <= 100.0):
-                raise ValueError(f'disturbance_n must be in [0, 100] N, got {req.disturbance_n}')
-            for field in ('seed', 'object_index', 'trial'):
-                if getattr(req, field) < 0:
-                    raise ValueError(f'{field} must be >= 0, got {getattr(req, field)}')
+            args = goal_to_trial(req)
             seq = self._sequence(method)
-            ok, message = True, self._run_trial(seq, method, req, result)
+            ok, message = True, self._run_trial(seq, method, args, result)
         except (Canceled, ValueError, TimeoutError) as e:
             ok, message = False, str(e)
             self.get_logger().warn(f'{self.resolve_service_name(EXECUTE)}: {e}')
@@ -343,21 +281,17 @@ class GraspNode(Node):
             self._busy.release()
         result.success, result.message = ok, message
         result.object_name = self.cell.object_name   # latched: surely here by the trial's end
-        result.grasp.planning_time_s = result.planning_time_s
         result.header.stamp = self.get_clock().now().to_msg()
         result.header.frame_id = self._sim_cfg['frames']['world']
         self._result_pub.publish(result)
         if self._markers is not None:   # the plan's markers get the outcome
-            label = self._markers.markers[-1]
-            label.text += (f"\nheld {'yes' if result.held else 'no'}, "
-                           f"certified {'yes' if result.certified else 'no'}")
-            self._marker_pub.publish(self._markers)
+            self._marker_pub.publish(add_outcome(self._markers, result.held, result.certified))
         return ok, message, result
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run grasp_node (multi-threaded: trials block while messages keep flowing)."""
-    run_node(GraspNode, 'grasp_node', args, lambda: MultiThreadedExecutor(num_threads=4))
+    """Run grasp_node (one executor thread; the trials on their own)."""
+    run_node(GraspNode, 'grasp_node', args)
 
 
 if __name__ == '__main__':

@@ -28,6 +28,8 @@ from fourpin.gripper import default_spec, params_from_joints
 from fourpin_msgs.action import ExecuteGrasp
 from fourpin_msgs.srv import GraspState, PlanGrasp, SpawnObject
 
+pytestmark = pytest.mark.graph  # real sim, gqs and grasp nodes
+
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 5) % 232
 SIM_TIME = ['-p', 'use_sim_time:=true']
 SIM = [*SIM_TIME, '-p', 'real_time_factor:=0.0', '-p', 'camera_rate:=10.0']

@@ -26,7 +26,7 @@ rosbags = pytest.importorskip('rosbags')
 from ros2lite.testing import bag_metadata  # noqa: E402
 from ros2lite.testing import read_bag as read_messages  # noqa: E402
 
-pytestmark = pytest.mark.slow   # real nodes, one grasp each
+pytestmark = [pytest.mark.graph, pytest.mark.slow]   # real nodes, one grasp each
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 9) % 232
 CELL = ['--objects', 'H', '--trials', '1', '--method', 'planner']
 

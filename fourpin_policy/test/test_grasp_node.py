@@ -26,6 +26,8 @@ from fourpin.frames import rot_z, top_down, translation
 from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import EvaluateGrasp, ExecuteGrasp, PlanGrasp, SpawnObject
 
+pytestmark = pytest.mark.graph  # real sim, gqs and grasp nodes
+
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 3) % 232
 SIM_ARGS = ['-p', 'real_time_factor:=4.0', '-p', 'camera_rate:=10.0']
 

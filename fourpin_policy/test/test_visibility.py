@@ -34,7 +34,7 @@ from fourpin_msgs.msg import GraspResult
 from fourpin_msgs.srv import ExecuteGrasp, GraspState, SpawnObject
 from tf2_msgs.msg import TFMessage
 
-pytestmark = pytest.mark.slow   # real nodes, one grasp each
+pytestmark = [pytest.mark.graph, pytest.mark.slow]   # real nodes, one grasp each
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 10) % 232
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 FRAMES = config.load('sim')['frames']

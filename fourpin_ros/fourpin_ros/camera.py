@@ -19,7 +19,6 @@ a distortion-free camera); a camera_info with distortion is warned about once.
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
 
 import numpy as np
 from rclpy.callback_groups import CallbackGroup
@@ -35,6 +34,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from fourpin import config
 from fourpin.frames import chain_pose, pose_from_quat
+from fourpin.lru import LruCache
 from fourpin.vision.camera import CameraModel
 from fourpin.vision.rectify import ViewRectifier
 from fourpin_ros.conversions import msg_to_image
@@ -72,7 +72,7 @@ class CameraInput:
         self._lock = threading.Lock()
         self._info: CameraInfo | None = None
         self._static: dict[str, tuple[str, np.ndarray]] = {}  # child -> (parent, T_parent_child)
-        self._rectifiers: OrderedDict[tuple, ViewRectifier] = OrderedDict()
+        self._rectifiers: LruCache[tuple, ViewRectifier] = LruCache(CACHE_SIZE)
         self._warned: set[str] = set()
         node.create_subscription(CameraInfo, info_topic, self._on_info, qos_profile_sensor_data,
                                  callback_group=callback_group)
@@ -157,16 +157,7 @@ class CameraInput:
         t_gc = self.camera_pose(frame)
         k = np.asarray(info.k, dtype=float)
         key = (k.tobytes(), info.width, info.height, frame, t_gc.tobytes())
-        with self._lock:
-            rect = self._rectifiers.get(key)
-            if rect is not None:
-                self._rectifiers.move_to_end(key)
-        if rect is None:
-            rect = self._rectifier(info, k, frame, t_gc)
-            with self._lock:
-                self._rectifiers[key] = rect
-                while len(self._rectifiers) > CACHE_SIZE:
-                    self._rectifiers.popitem(last=False)
+        rect = self._rectifiers.get(key, lambda: self._rectifier(info, k, frame, t_gc))
         return rect(msg_to_image(msg))
 
     def _rectifier(self, info: CameraInfo, k: np.ndarray, frame: str,

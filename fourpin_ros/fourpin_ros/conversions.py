@@ -4,7 +4,9 @@ Conversions between ROS messages and the core library's numpy types.
 Images: ``sensor_msgs/Image`` (rgb8) <-> ``(H, W, 3) uint8`` arrays, one memcpy into a
 message and none out of one (no per-element Python loop); polygons:
 ``geometry_msgs/Polygon`` <-> ``(N, 2)`` float64 arrays in metres; grasps:
-``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``; poses (4, 4) ->
+``fourpin_msgs/Grasp`` <-> ``fourpin.planner.PlannedGrasp``; trials:
+``fourpin.sequence.Trial`` <-> ``fourpin_msgs/GraspResult`` (and the trial an
+``ExecuteGrasp`` goal asks for); poses (4, 4) ->
 ``geometry_msgs/TransformStamped`` (/tf) and ``Pose``; times: seconds <->
 ``builtin_interfaces/Time`` and ``Duration``.
 Used by all the fourpin nodes, so it lives in one place (this package).
@@ -15,20 +17,25 @@ from __future__ import annotations
 import array
 import hashlib
 import math
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Point32, Polygon, Pose, Quaternion, TransformStamped
 from sensor_msgs.msg import CameraInfo, Image
 
+from fourpin import polygon as fp_polygon
 from fourpin.frames import quat_from_matrix
-from fourpin.gripper import GripperParams
+from fourpin.gripper import GripperParams, pins_from_params
+from fourpin.planar import inverse
 from fourpin.planner import PlannedGrasp
-from fourpin_msgs.msg import Grasp
+from fourpin.sequence import Trial
+from fourpin_msgs.msg import Grasp, GraspResult
 
 RGB8 = 'rgb8'
 NS = 1_000_000_000
 CLOCK_MISMATCH = 600.0  # s: stamps this far from a node's clock mean another time base
+UNPLANNED = ('vision', 'no_grasp')  # the failed stages of a trial that planned no grasp
 
 
 def to_time(seconds: float) -> Time:
@@ -189,6 +196,76 @@ def msg_to_grasp(msg: Grasp) -> PlannedGrasp:
                         gqs=msg.gqs, form_closure=msg.form_closure,
                         planning_time_s=msg.planning_time_s, depth=0.0,
                         pin_radius=msg.pin_radius)
+
+
+def goal_to_trial(goal: Any) -> tuple[int, int, int, float | None]:
+    """
+    Return the trial an ``ExecuteGrasp`` goal (or request) asks for.
+
+    (object_index, trial, seed, force): the arguments of ``GraspSequence.trial``, the force
+    in N (None: no disturbance). ValueError for a force outside [0, 100] N or a negative
+    seed, object index or trial.
+    """
+    if goal.disturb and not (math.isfinite(goal.disturbance_n)
+                             and 0.0 <= goal.disturbance_n <= 100.0):
+        raise ValueError(f'disturbance_n must be in [0, 100] N, got {goal.disturbance_n}')
+    for field in ('seed', 'object_index', 'trial'):
+        if getattr(goal, field) < 0:
+            raise ValueError(f'{field} must be >= 0, got {getattr(goal, field)}')
+    return (int(goal.object_index), int(goal.trial), int(goal.seed),
+            float(goal.disturbance_n) if goal.disturb else None)
+
+
+def trial_to_result(trial: Trial, disturbance_n: float | None, pin_radius: float,
+                    result: GraspResult | None = None) -> GraspResult:
+    """
+    Fill a ``fourpin_msgs/GraspResult`` with a trial of the grasp sequence; return it.
+
+    ``disturbance_n``: the force applied after the lift, N (None: none was). After a close
+    (the trial has ``contacts``) the grasp is filled in: the closed params, the pose of {V}
+    in {G}, the pins in {V} with ``pin_radius`` (m), and the object in the gripper.
+    ``result`` (default: a new message) is filled in place; its other fields are left.
+    """
+    r = GraspResult() if result is None else result
+    disturbed = disturbance_n is not None
+    r.planning_time_s = float(trial.planning_time_s) if trial.planned else 0.0
+    r.grasp.planning_time_s = r.planning_time_s
+    r.held, r.held_any = bool(trial.held), bool(trial.held_any)
+    r.held_under_disturbance = bool(trial.held_5n) and disturbed
+    r.held_under_disturbance_any = bool(trial.held_5n_any) and disturbed
+    r.certified, r.reached_closure = bool(trial.certified), bool(trial.reached_closure)
+    r.grasped, r.failure = bool(trial.grasped), trial.failure
+    r.disturbance_n = float(disturbance_n) if disturbed else 0.0
+    if trial.contacts:
+        r.contacts = [bool(c) for c in trial.contacts]
+        o = r.object_in_gripper
+        o.x, o.y, o.theta = (float(v) for v in trial.object_pose[:3])
+        params, g = GripperParams(*trial.params).as_array(), r.grasp
+        g.p1, g.p2, g.q, g.r = (float(v) for v in params)
+        g.x, g.y, g.gamma = (float(v) for v in trial.pose)
+        g.pins = points_to_msgs(fp_polygon.transform(pins_from_params(params),
+                                                     *inverse(trial.pose)))
+        g.pin_radius = float(pin_radius)
+    return r
+
+
+def result_to_trial(r: GraspResult, index: int, k: int, message: str) -> Trial:
+    """
+    Return the ``fourpin.sequence.Trial`` of a GraspResult: trial ``k`` of object ``index``.
+
+    What the message does not carry is left empty (one close: ``attempts`` 1; no drifts,
+    no ``beyond`` forces); ``planning_time_s`` is NaN when no grasp was planned.
+    """
+    planned = r.failure not in UNPLANNED
+    g, o = r.grasp, r.object_in_gripper
+    return Trial(object=index, trial=k, planned=planned, grasped=r.grasped, held=r.held,
+                 held_5n=r.held_under_disturbance, held_beyond=(), held_any=r.held_any,
+                 held_5n_any=r.held_under_disturbance_any, attempts=1,
+                 planning_time_s=r.planning_time_s if planned else float('nan'),
+                 drift=(), failure=r.failure, message=message, certified=r.certified,
+                 reached_closure=r.reached_closure, params=(g.p1, g.p2, g.q, g.r),
+                 pose=(g.x, g.y, g.gamma), contacts=tuple(bool(c) for c in r.contacts),
+                 object_pose=(o.x, o.y, o.theta))
 
 
 def all_finite(*values: float) -> bool:

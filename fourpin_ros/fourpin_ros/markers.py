@@ -5,7 +5,8 @@ All markers are in the gripper frame {G} (``frame_locked``: they ride with the g
 the grasp is planned): the object's outline as the camera saw it (a line strip on its top
 face), the four pins (cylinders of the pin radius and length), the two palms (boxes through
 their pin pairs) and a text with the GQS, the closure and the trial's outcome.
-:func:`clear_markers` removes them (RViz's DELETEALL of the namespace).
+:func:`plan_markers` draws a plan as the camera saw it, :func:`add_outcome` adds the trial's
+outcome to its text, :func:`clear_markers` removes them (RViz's DELETEALL of the namespace).
 """
 
 from __future__ import annotations
@@ -16,6 +17,12 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from fourpin import polygon as fp_polygon
+from fourpin.gqs import GraspScorer
+from fourpin.gripper import GripperSpec, pins_from_params
+from fourpin.sequence import Plan
+from fourpin.vision.camera import CameraModel
+from fourpin.vision.contour import polygon_from_image
 from fourpin_ros.conversions import pose_to_msg
 
 NAMESPACE = 'fourpin_grasp'
@@ -79,3 +86,35 @@ def grasp_markers(frame: str, stamp: Time, outline: np.ndarray, depth: float,
     label.text = text
     out.markers.append(label)
     return out
+
+
+def plan_markers(frame: str, stamp: Time, rgb: np.ndarray, camera: CameraModel, plan: Plan,
+                 depth: float, spec: GripperSpec) -> tuple[MarkerArray, str]:
+    """
+    Build the markers of a plan made on the view image ``rgb`` (H, W, 3) uint8.
+
+    The outline is the one recovered from the image with ``camera``, placed in {G} by the
+    plan's pose of {V}, at ``depth`` (m) along z_G; the text gives its GQS (Eq. 5 on that
+    outline, the score the plan is judged by, ~25 ms) and closure. Returns (markers, why
+    there is no GQS: '' when there is one); an outline that cannot be recovered or scored
+    shows no outline.
+    """
+    params, pose, source, why = plan.params, plan.pose, plan.source, ''
+    try:
+        seen = polygon_from_image(rgb, camera)    # in the view frame {V}
+        ev = GraspScorer(seen).evaluate(params, pose)
+        outline = fp_polygon.transform(seen, *pose)
+        text = (f'{source}: GQS {ev.gqs:.3f}, '
+                f"{'form closure' if ev.form_closure else 'no closure'}")
+    except ValueError as e:
+        why = str(e)
+        outline, text = np.zeros((1, 2)), f'{source}: no GQS ({e})'
+    return grasp_markers(frame, stamp, outline, depth, pins_from_params(params.as_array()),
+                         spec.pin_radius, spec.pin_length, text), why
+
+
+def add_outcome(markers: MarkerArray, held: bool, certified: bool) -> MarkerArray:
+    """Add a trial's outcome to the text of its plan's markers (in place); return them."""
+    markers.markers[-1].text += (f"\nheld {'yes' if held else 'no'}, "
+                                 f"certified {'yes' if certified else 'no'}")
+    return markers

@@ -3,8 +3,11 @@ The one ``main`` of a fourpin node, its parameters, and the one way its services
 
 ``run_node``: init, spin, clean shutdown (as in ros2/demos); ``declare_parameters``: the
 node's ROS parameters with their defaults from ``share/<package>/config/<node>.yaml`` (a
-``ros__parameters`` file, installed by colcon, so an installed workspace runs from anywhere);
-``serve`` (``serve_async`` for a coroutine): success and a message, never an exception.
+``ros__parameters`` file, installed by colcon, so an installed workspace runs from anywhere;
+``float_range`` describes a bounded one);
+``serve`` (``serve_async`` for a coroutine): success and a message, never an exception;
+``in_thread``: a coroutine callback's slow work on a worker thread, so that a
+single-threaded executor serves the node's other callbacks meanwhile.
 """
 
 from __future__ import annotations
@@ -12,17 +15,21 @@ from __future__ import annotations
 import sys
 import traceback
 from collections.abc import Awaitable, Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import rclpy
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
+from rclpy.task import Future
+
+T = TypeVar('T')
 
 
 def run_node(make: Callable[[], Node], name: str, args: list[str] | None = None,
@@ -91,6 +98,13 @@ def declare_parameters(node: Node, package: str, executable: str,
         node.declare_parameter(name, values[name], descriptor)
 
 
+def float_range(lo: float, hi: float, text: str,
+                read_only: bool = False) -> ParameterDescriptor:
+    """Describe a float parameter in [``lo``, ``hi``] (rclpy refuses a value outside)."""
+    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
+        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+
+
 def serve(node: Node, name: str, work: Callable[[], str], res: Any) -> Any:
     """
     Answer a service request with ``work()``: success true and its message.
@@ -128,3 +142,25 @@ def _answer(node: Node, name: str, res: Any) -> Iterator[None]:
     except Exception as e:  # noqa: BLE001 - a bad request must not kill the node
         res.success, res.message = False, f'internal error: {type(e).__name__}: {e}'
         node.get_logger().error(f'{name}: {traceback.format_exc()}')
+
+
+async def in_thread(node: Node, worker: ThreadPoolExecutor, fn: Callable[[], T]) -> T:
+    """
+    Run ``fn()`` on ``worker`` and return its result (or raise its exception).
+
+    Await it in a coroutine callback: the node's executor serves its other callbacks
+    meanwhile (``fn`` must not touch what they touch: pybullet, the node's entities), and
+    is woken when ``fn`` ends. rclpy's multi-threaded executor is the other way, but idle it
+    costs about four times the CPU of a single-threaded one.
+    """
+    done = Future()
+
+    def run() -> None:
+        try:
+            done.set_result(fn())
+        except BaseException as e:  # noqa: BLE001 - raised again where it is awaited
+            done.set_exception(e)
+        if node.executor is not None:
+            node.executor.wake()    # the waiting coroutine goes on at the next wake-up
+    worker.submit(run)
+    return await done

@@ -4,6 +4,8 @@ Start and stop fourpin node processes (for grasp_cell and the end-to-end tests).
 Each node runs the executable that ``ros2 run <pkg> <exe>`` would run, in its own process
 group so that a Ctrl-C in the terminal reaches only the parent, which then stops the
 children in order: SIGINT (the nodes' clean shutdown), then SIGTERM, then SIGKILL.
+:class:`ClientGraph` is the client side beside them (service calls, action goals, waits),
+on the one spin loop :func:`spin_until`.
 """
 
 from __future__ import annotations
@@ -27,16 +29,18 @@ class NodeDied(RuntimeError):
     """A node process exited while it was expected to run."""
 
 
-def spin_until_done(executor, future, timeout: float, check=None) -> bool:
+def spin_until(executor, done, timeout: float, check=None) -> bool:
     """
-    Spin ``executor`` until ``future`` is done or ``timeout`` s passed; return whether done.
+    Spin ``executor`` until ``done()`` is true or ``timeout`` s passed; return whether it is.
 
-    One ``spin_once`` at a time: rclpy 7.1's ``spin_until_future_complete`` gets slower
-    with every call made from one client. ``check()`` runs between spins (e.g. to raise
-    when a node process died).
+    The one spin loop of the fourpin nodes' clients and tests (``ros2lite.graph``'s
+    ``spin_until_done`` mirrors it for ros2lite, which depends on no fourpin package). One
+    ``spin_once`` at a time (at most 0.05 s each): rclpy 7.1's ``spin_until_future_complete``
+    gets slower with every call made from one client. ``check()`` runs between spins (e.g.
+    to raise when a node process died, or to publish again).
     """
     end = time.monotonic() + timeout
-    while not future.done():
+    while not done():
         left = end - time.monotonic()
         if left <= 0:
             return False
@@ -44,6 +48,11 @@ def spin_until_done(executor, future, timeout: float, check=None) -> bool:
             check()
         executor.spin_once(timeout_sec=min(left, 0.05))
     return True
+
+
+def spin_until_done(executor, future, timeout: float, check=None) -> bool:
+    """Spin ``executor`` until ``future`` is done (:func:`spin_until`); return whether it is."""
+    return spin_until(executor, future.done, timeout, check)
 
 
 def executable(pkg: str, exe: str) -> Path:
@@ -151,7 +160,21 @@ class ClientGraph:
         """Bundle the process set, the client node, its executor and the default call timeout."""
         self.procs, self.node, self.executor = procs, node, executor
         self.timeout = timeout
-        self._clients: dict[str, object] = {}
+        self._clients: dict[str, object] = {}   # service clients by name
+        self._actions: dict[str, ActionClient] = {}   # action clients (a service may share a name)
+
+    @classmethod
+    def create(cls, procs: Processes, name: str, context: Context | None = None):
+        """Return ``cls(procs, node, executor)``: a new node ``name`` on its own executor."""
+        node = rclpy.create_node(name, context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        return cls(procs, node, executor)
+
+    def close(self) -> None:
+        """Shut the executor down and destroy the node (the processes run on)."""
+        self.executor.shutdown()
+        self.node.destroy_node()
 
     @classmethod
     @contextmanager
@@ -168,16 +191,44 @@ class ClientGraph:
         procs = Processes(log_dir, env)
         ctx = Context()
         rclpy.init(context=ctx, domain_id=domain)
-        node = rclpy.create_node(name, context=ctx)
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(node)
+        graph = cls.create(procs, name, ctx)
         try:
-            yield cls(procs, node, executor)
+            yield graph
         finally:
             procs.stop()
-            executor.shutdown()
-            node.destroy_node()
+            graph.close()
             rclpy.try_shutdown(context=ctx)
+
+    def client(self, srv_type, name: str):
+        """Return this graph's client of service ``name`` (created on first use)."""
+        cli = self._clients.get(name)
+        if cli is None:
+            cli = self._clients[name] = self.node.create_client(srv_type, name)
+        return cli
+
+    def action_client(self, action_type, name: str):
+        """Return this graph's client of action ``name`` (created on first use)."""
+        cli = self._actions.get(name)
+        if cli is None:
+            cli = self._actions[name] = ActionClient(self.node, action_type, name)
+        return cli
+
+    def wait_ready(self, services=(), actions=(), timeout: float | None = None) -> None:
+        """
+        Spin until every service and action is available.
+
+        ``services`` and ``actions``: (type, name) pairs. Raises NodeDied when a node process
+        exited, TimeoutError naming the missing ones after ``timeout`` s (default: the graph's).
+        """
+        timeout = self.timeout if timeout is None else timeout
+        services = [(self.client(t, n), n) for t, n in services]
+        actions = [(self.action_client(t, n), f'{n} (action)') for t, n in actions]
+
+        def missing() -> list[str]:
+            return ([n for c, n in services if not c.service_is_ready()]
+                    + [n for c, n in actions if not c.server_is_ready()])
+        if not spin_until(self.executor, lambda: not missing(), timeout, self.procs.check):
+            raise TimeoutError(f"not available after {timeout:g} s: {', '.join(missing())}")
 
     def call(self, srv_type, name: str, request, timeout: float | None = None):
         """
@@ -187,10 +238,8 @@ class ClientGraph:
         available or does not answer within ``timeout`` s (default: the graph's).
         """
         timeout = self.timeout if timeout is None else timeout
-        cli = self._clients.get(name)
-        if cli is None:
-            cli = self._clients[name] = self.node.create_client(srv_type, name)
-        if not cli.wait_for_service(timeout_sec=timeout):
+        cli = self.client(srv_type, name)
+        if not self.spin_until(cli.service_is_ready, timeout):   # NodeDied at once
             self.procs.check()
             raise TimeoutError(f'{name} not available')
         future = cli.call_async(request)
@@ -198,7 +247,7 @@ class ClientGraph:
         self.procs.check()
         if not done:
             cli.remove_pending_request(future)
-            raise TimeoutError(f'{name} did not answer within {timeout} s')
+            raise TimeoutError(f'{name} did not answer within {timeout:g} s')
         return future.result()
 
     def send_goal(self, action_type, name: str, goal, timeout: float | None = None,
@@ -213,17 +262,15 @@ class ClientGraph:
         canceled that long after it was accepted. TimeoutError after ``timeout`` s.
         """
         timeout = self.timeout if timeout is None else timeout
-        client = self._clients.get(name)
-        if client is None:
-            client = self._clients[name] = ActionClient(self.node, action_type, name)
-        if not client.wait_for_server(timeout_sec=timeout):
+        client = self.action_client(action_type, name)
+        if not self.spin_until(client.server_is_ready, timeout):
             self.procs.check()
             raise TimeoutError(f'action {name} not available')
         sent = client.send_goal_async(
             goal, feedback_callback=None if feedback is None else
             (lambda msg: feedback(msg.feedback)))
         if not spin_until_done(self.executor, sent, timeout, self.procs.check):
-            raise TimeoutError(f'action {name} did not answer the goal within {timeout} s')
+            raise TimeoutError(f'action {name} did not answer the goal within {timeout:g} s')
         handle = sent.result()
         if not handle.accepted:
             return None, None
@@ -232,16 +279,10 @@ class ClientGraph:
             handle.cancel_goal_async()
         done = handle.get_result_async()
         if not spin_until_done(self.executor, done, timeout, self.procs.check):
-            raise TimeoutError(f'action {name} gave no result within {timeout} s')
+            raise TimeoutError(f'action {name} gave no result within {timeout:g} s')
         res = done.result()
         return res.status, res.result
 
     def spin_until(self, done, timeout: float) -> bool:
         """Spin until ``done()`` is true; return whether it became true within ``timeout`` s."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.procs.check()
-            if done():
-                return True
-            self.executor.spin_once(timeout_sec=0.05)
-        return bool(done())
+        return spin_until(self.executor, done, timeout, self.procs.check)

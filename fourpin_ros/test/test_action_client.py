@@ -4,6 +4,7 @@ import os
 import threading
 import time
 
+import pytest
 import rclpy
 from fourpin_ros.action_client import ThreadSafeActionClient
 from rclpy.action import ActionServer
@@ -12,6 +13,7 @@ from rclpy.executors import MultiThreadedExecutor
 
 from fourpin_msgs.action import ExecuteGrasp
 
+pytestmark = pytest.mark.graph  # in-process rclpy nodes
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 19) % 232
 
 

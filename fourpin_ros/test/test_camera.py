@@ -15,6 +15,7 @@ import rclpy
 import shapely
 from fourpin_ros.camera import STATIC_QOS, CameraInput
 from fourpin_ros.conversions import camera_info_msg, image_to_msg, msg_to_image, transform_to_msg
+from fourpin_ros.processes import spin_until
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -101,14 +102,14 @@ class Graph:
 
     def spin_until(self, done, what, publish=None):
         """Spin until ``done()``; ``publish()`` again every 0.1 s (best effort may drop)."""
-        end, last = time.monotonic() + WAIT, 0.0
-        while not done():
-            if time.monotonic() > end:
-                raise TimeoutError(f'no {what} within {WAIT} s')
-            if publish is not None and time.monotonic() - last > 0.1:
+        last = [0.0]
+
+        def again():
+            if publish is not None and time.monotonic() - last[0] > 0.1:
                 publish()
-                last = time.monotonic()
-            self.executor.spin_once(timeout_sec=0.02)
+                last[0] = time.monotonic()
+        if not spin_until(self.executor, done, WAIT, again):
+            raise TimeoutError(f'no {what} within {WAIT} s')
 
     def static(self, pub, chain):
         """Publish one latched batch of (parent, child, T) and wait until it is kept."""
@@ -146,6 +147,7 @@ def graph():
         g.close()
 
 
+@pytest.mark.graph
 def test_a_640x480_camera_on_a_tf_chain_is_rectified_to_the_canonical_view(graph):
     """
     A 640x480 camera turned 90 deg about z_G and tilted, 1 cm off {G}'s origin.
@@ -194,6 +196,7 @@ def test_a_640x480_camera_on_a_tf_chain_is_rectified_to_the_canonical_view(graph
                                           frame_id='nowhere'))
 
 
+@pytest.mark.graph
 def test_the_canonical_camera_passes_through_unchanged(graph):
     """sim_node's default camera (256x256, identity hand-eye): the received pixels as they are."""
     cam = CameraModel.from_config()

@@ -1,27 +1,37 @@
 """Tests of the message <-> numpy conversions shared by the fourpin nodes (no DDS)."""
 
+import math
+
 import numpy as np
 import pytest
 from fourpin_ros.conversions import (
     camera_info_msg,
+    goal_to_trial,
     grasp_to_msg,
     image_to_msg,
     msg_to_grasp,
     msg_to_image,
     msg_to_polygon,
+    msgs_to_points,
     polygon_to_msg,
+    result_to_trial,
     seconds,
     to_duration,
     to_time,
     transform_to_msg,
+    trial_to_result,
 )
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 
+from fourpin import polygon as fp_polygon
 from fourpin import shapes
 from fourpin.frames import rot_z, top_down
+from fourpin.gripper import pins_from_params
 from fourpin.planner import plan
+from fourpin.sequence import Trial
 from fourpin.vision.camera import CameraModel
+from fourpin_msgs.action import ExecuteGrasp
 
 
 def test_image_round_trip_through_serialisation():
@@ -117,3 +127,65 @@ def test_times_round_to_the_nearest_nanosecond_across_whole_seconds():
     assert seconds(to_time(12.3456789)) == pytest.approx(12.3456789, abs=1e-9)
     d = to_duration(1.5)
     assert (d.sec, d.nanosec) == (1, 500_000_000) and seconds(d) == 1.5
+
+
+def _trial(**fields):
+    """Return a Trial of object 3, trial 1: held under the force, certified, unless told."""
+    values = dict(object=3, trial=1, planned=True, grasped=True, held=True, held_5n=True,
+                  held_beyond=(), held_any=True, held_5n_any=True, attempts=1,
+                  planning_time_s=0.012, drift=((1e-4, 2e-3), (3e-4, 1e-3)), failure='',
+                  message='held', certified=True, reached_closure=True,
+                  params=(0.03, 0.02, 0.041, 0.004), pose=(0.002, -0.001, 0.3),
+                  contacts=(True, True, False, True), object_pose=(0.001, 0.002, 0.05))
+    return Trial(**{**values, **fields})
+
+
+def test_trial_survives_the_grasp_result_round_trip():
+    """Trial -> GraspResult -> Trial keeps what the message carries, field by field."""
+    t = _trial()
+    r = trial_to_result(t, 5.0, 0.002)
+    assert r.disturbance_n == 5.0 and r.held_under_disturbance and r.grasp.pin_radius == 0.002
+    assert r.grasp.planning_time_s == r.planning_time_s == pytest.approx(0.012)
+    back = result_to_trial(r, t.object, t.trial, t.message)
+    carried = ('object', 'trial', 'planned', 'grasped', 'held', 'held_5n', 'held_any',
+               'held_5n_any', 'failure', 'message', 'certified', 'reached_closure', 'contacts')
+    assert {f: getattr(back, f) for f in carried} == {f: getattr(t, f) for f in carried}
+    for f in ('params', 'pose', 'object_pose', 'planning_time_s'):
+        np.testing.assert_allclose(getattr(back, f), getattr(t, f), err_msg=f)
+    assert back.drift == () and back.attempts == 1     # not in the message
+
+
+def test_grasp_result_pins_are_the_closed_pins_in_the_view_frame():
+    """The result's pins are f1..f4 of the closed params, moved from {G} into {V}."""
+    t = _trial()
+    r = trial_to_result(t, 5.0, 0.002)
+    pins_g = fp_polygon.transform(msgs_to_points(r.grasp.pins), *t.pose)   # {V} -> {G}
+    np.testing.assert_allclose(pins_g, pins_from_params(np.array(t.params)), atol=1e-12)
+
+
+def test_grasp_result_without_disturbance_or_close():
+    """No force: not held under it, force 0; no close: no grasp filled in, no plan: NaN."""
+    r = trial_to_result(_trial(), None, 0.002)
+    assert not r.held_under_disturbance and not r.held_under_disturbance_any
+    assert r.disturbance_n == 0.0 and r.held
+    unplanned = _trial(planned=False, grasped=False, held=False, held_5n=False,
+                       held_any=False, held_5n_any=False, failure='no_grasp', contacts=(),
+                       params=(), pose=(), object_pose=(), certified=False,
+                       reached_closure=False)
+    r = trial_to_result(unplanned, 5.0, 0.002)
+    assert r.planning_time_s == 0.0 and r.grasp.q == 0.0 and not any(r.contacts)
+    back = result_to_trial(r, 3, 1, 'none')
+    assert not back.planned and math.isnan(back.planning_time_s) and back.failure == 'no_grasp'
+
+
+def test_goal_to_trial_reads_the_seeds_and_checks_them():
+    """A goal's seeds and force are the trial's arguments; bad ones are a clear ValueError."""
+    goal = ExecuteGrasp.Goal(disturb=True, disturbance_n=5.0, seed=7, object_index=2, trial=1)
+    assert goal_to_trial(goal) == (2, 1, 7, 5.0)
+    assert goal_to_trial(ExecuteGrasp.Goal(disturbance_n=5.0))[3] is None
+    for fields, reason in (({'disturb': True, 'disturbance_n': math.nan}, 'disturbance_n'),
+                           ({'disturb': True, 'disturbance_n': 101.0}, 'disturbance_n'),
+                           ({'seed': -3}, 'seed must be >= 0, got -3'),
+                           ({'object_index': -1}, 'object_index'), ({'trial': -1}, 'trial')):
+        with pytest.raises(ValueError, match=reason):
+            goal_to_trial(ExecuteGrasp.Goal(**fields))

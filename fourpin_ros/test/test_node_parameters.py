@@ -8,6 +8,8 @@ from fourpin_ros.node import declare_parameters
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.context import Context
 
+pytestmark = pytest.mark.graph  # in-process rclpy nodes
+
 DOMAIN = (int(os.environ.get('ROS_DOMAIN_ID', '100')) + 13) % 232
 
 

@@ -38,20 +38,21 @@ either way.
 
 **Nothing blocks the world.** One single-threaded executor runs everything that touches
 the physics (pybullet is not thread safe): the stepping timer, the camera timer, the
-commands and the services (the coroutine ones, sim/disturb and the action, in a reentrant
-callback group, so that one waiting holds no other back; with one thread, still one
-callback at a time). The stepping timer advances the physics in real time and publishes a
-sample (/clock, joint states, /tf, the action's feedback and checks) every ``1
-/ joint_state_rate`` s of wall time's worth of simulated time; images are drawn on another
-core, so a render (~60 ms) does not stall it. A push of ``sim/disturb`` runs inside that
-loop one physics step at a time (``GraspCell.push_steps``), and a certification in a
-worker process of its own, on a certification rig from a snapshot of the grasp
-(``GraspCell.certification``: the same verdict as in-process; meanwhile a world at factor
-0 runs at real time, as it only holds, so that the worker has the CPU); the
-service callback is a coroutine that checks the whole request first and then awaits a
-Future that the stepping timer completes. So joint states, /tf, /clock and images keep
-coming, fresh, while a disturbance runs; one disturbance at a time (a spawn ends a running
-push).
+commands and the services (the coroutine ones, sim/spawn_object, sim/disturb and the
+action, in a reentrant callback group, so that one waiting holds no other back; with one
+thread, still one callback at a time). A spawn's polygon is checked, and its mesh files
+written, on a worker thread (``fourpin_ros.node.in_thread``: no pybullet there). The
+stepping timer advances the physics in real time and publishes a sample (/clock, joint
+states, /tf, the action's feedback and checks) every ``1 / joint_state_rate`` s of wall
+time's worth of simulated time; images are drawn on another core, so a render (~60 ms)
+does not stall it. A push of ``sim/disturb`` runs inside that loop one physics step at a
+time (``GraspCell.push_steps``), and a certification in a worker process of its own, on a
+certification rig from a snapshot of the grasp (``GraspCell.certification``: the same
+verdict as in-process; meanwhile a world at factor 0 runs at ``CERTIFY_PACE`` x real
+time, as it only holds, so that the worker has the CPU); the service callback is a
+coroutine that checks the whole request first and then awaits a Future that the stepping
+timer completes. So joint states, /tf, /clock and images keep coming, fresh, while a
+disturbance runs; one disturbance at a time (a spawn ends a running push).
 
 A trajectory starts at its ``header.stamp`` (zero: when it arrives), as with the UR
 driver's joint_trajectory_controller: one that arrives late is played from where it should
@@ -65,7 +66,7 @@ import math
 import time
 from collections.abc import Generator
 from concurrent.futures import Future as WorkFuture
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from typing import Any
@@ -81,9 +82,16 @@ from fourpin_ros.conversions import (
     polygon_to_msg,
     transforms_to_msgs,
 )
-from fourpin_ros.node import declare_parameters, run_node, serve, serve_async
+from fourpin_ros.node import (
+    declare_parameters,
+    float_range,
+    in_thread,
+    run_node,
+    serve,
+    serve_async,
+)
 from geometry_msgs.msg import Vector3
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -95,7 +103,7 @@ from std_msgs.msg import Float64, Header, String
 
 from fourpin import polygon as fp_polygon
 from fourpin import random_objects, shapes
-from fourpin.forces import Push, random_push
+from fourpin.forces import Push, held_within, random_push
 from fourpin.gripper import GripperParams
 from fourpin.robot_model import RobotModel
 from fourpin.sim.camera_process import CameraProcess
@@ -114,11 +122,9 @@ LIFTED = 0.01  # m above the table: the object is off the table, in the gripper
 CATCH_UP = 0.3
 SPEED_SCALING_RATE = 10.0  # Hz (wall) of speed_scaling_state_broadcaster/speed_scaling
 BUSY = 0.9  # share of a physics tick spent stepping at most: the rest serves messages
-
-
-def _range(lo: float, hi: float, text: str, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
-        FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+# x real time of a world at factor 0 while it certifies: it only holds the grasp, and the
+# certification's worker needs the CPU (at 1x this world takes ~30 % of a core)
+CERTIFY_PACE = 0.2
 
 
 def _pixels(text: str) -> ParameterDescriptor:
@@ -142,28 +148,33 @@ class SimNode(Node):
         """Declare parameters, build the cell, create publishers, timers, services."""
         super().__init__('sim_node')
         declare_parameters(self, 'fourpin_sim', 'sim_node', {
-            'real_time_factor': _range(0.0, 100.0, (
+            'real_time_factor': float_range(0.0, 100.0, (
                 'Simulated seconds per wall second (>= 1: real time or faster; 0: as fast '
                 'as the CPU allows; then run the other nodes with use_sim_time).')),
-            'fast_chunk': _range(0.002, 1.0, 'Simulated seconds per physics tick at '
-                                 'real_time_factor 0.', read_only=True),
-            'step_rate': _range(10.0, 1000.0, 'Physics timer rate, Hz of wall time.',
-                                read_only=True),
-            'camera_rate': _range(0.0, 120.0, 'Camera image rate, Hz of wall time (0: no '
-                                  'images).', read_only=True),
-            'joint_state_rate': _range(1.0, 500.0, 'Joint state (and /tf, speed scaling, '
-                                       'action feedback) rate, Hz of wall time.',
-                                       read_only=True),
-            'speed_scaling': _range(0.1, 1.0, 'Fraction of their own speed at which '
-                                    'trajectories play (the UR speed slider).'),
-            'goal_tolerance': _range(0.0001, 1.0, 'rad, the FollowJointTrajectory goal '
-                                     'tolerance of a joint the goal gives none.'),
-            'goal_time_tolerance': _range(0.0, 60.0, 's of cell time a FollowJointTrajectory '
-                                          'goal may take beyond its end, when it gives none.'),
+            'fast_chunk': float_range(
+                0.002, 1.0, 'Simulated seconds per physics tick at real_time_factor 0.',
+                read_only=True),
+            'step_rate': float_range(10.0, 1000.0, 'Physics timer rate, Hz of wall time.',
+                                     read_only=True),
+            'camera_rate': float_range(
+                0.0, 120.0, 'Camera image rate, Hz of wall time (0: no images).',
+                read_only=True),
+            'joint_state_rate': float_range(
+                1.0, 500.0, 'Joint state (and /tf, speed scaling, action feedback) rate, Hz '
+                'of wall time.', read_only=True),
+            'speed_scaling': float_range(
+                0.1, 1.0, 'Fraction of their own speed at which trajectories play (the UR '
+                'speed slider).'),
+            'goal_tolerance': float_range(
+                0.0001, 1.0, 'rad, the FollowJointTrajectory goal tolerance of a joint the '
+                'goal gives none.'),
+            'goal_time_tolerance': float_range(
+                0.0, 60.0, 's of cell time a FollowJointTrajectory goal may take beyond its '
+                'end, when it gives none.'),
             'camera_width': _pixels('Image width, px.'),
             'camera_height': _pixels('Image height, px.'),
-            'camera_fov': _range(0.01, 3.1, 'rad, the camera\'s field of view (both axes).',
-                                 read_only=True),
+            'camera_fov': float_range(0.01, 3.1, 'rad, the camera\'s field of view (both axes).',
+                                      read_only=True),
             'seed': ParameterDescriptor(
                 description='Seed of the initial object pose.', read_only=True,
                 integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]),
@@ -187,6 +198,7 @@ class SimNode(Node):
         # certifications run in a process of their own: on a thread they would share the
         # interpreter lock with the physics loop and take twice as long
         self._worker = ProcessPoolExecutor(max_workers=1, mp_context=get_context('spawn'))
+        self._preparer = ThreadPoolExecutor(1, thread_name_prefix='spawn')   # no pybullet
         self._worker.submit(prepare_certification, self.cell.cfg)   # built meanwhile
         obj_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._image_pub = self.create_publisher(Image, 'camera/image_raw',
@@ -211,7 +223,8 @@ class SimNode(Node):
         self.controller = TrajectoryController(self, self.cell, self._stamp, waiting)
         self.create_subscription(GripperCommand, 'fourpin_gripper/command',
                                  self._on_gripper, 10)
-        self.create_service(SpawnObject, 'sim/spawn_object', self._on_spawn)
+        self.create_service(SpawnObject, 'sim/spawn_object', self._on_spawn,
+                            callback_group=waiting)
         self.create_service(Disturb, 'sim/disturb', self._on_disturb, callback_group=waiting)
         self.create_service(GraspState, 'sim/grasp_state', self._on_grasp_state)
 
@@ -220,11 +233,12 @@ class SimNode(Node):
                                      frame_id=self._frames['camera'])
         first = param('initial_object').value
         if first:
-            res = self._on_spawn(SpawnObject.Request(shape=first, random_pose=True,
-                                                     seed=param('seed').value),
-                                 SpawnObject.Response())
-            if not res.success:
-                self.get_logger().error(f'initial object: {res.message}')
+            try:
+                self._place(self.cell.prepare_object(shapes.get(first)), first, None,
+                            SpawnObject.Request(seed=param('seed').value),
+                            SpawnObject.Response())
+            except ValueError as e:
+                self.get_logger().error(f'initial object: {e}')
         if self.cell.object is None:   # a restarted cell: no object is no stale name
             self._object_pub.publish(String(data=''))
         # the cell clock (ns): it reads the wall time now, as the paced physics starts
@@ -255,8 +269,10 @@ class SimNode(Node):
         Advance the physics to real_time_factor x the wall time since the last sync.
 
         Samples on the way (:meth:`_sample`); at factor 0 in ``fast_chunk`` s steps. Each
-        tick steps for at most ``BUSY`` of its period, then returns so that messages get
-        served; a lag up to ``CATCH_UP`` s is made up over the next ticks.
+        tick steps for at most ``BUSY`` of its period (at factor 0 all of it: the next tick
+        is then due at once, and the messages that arrived meanwhile are served between
+        the two), then returns so that messages get served; a lag up to ``CATCH_UP`` s is
+        made up over the next ticks.
         """
         self._collect_certification()
         self._collect_image()
@@ -267,9 +283,9 @@ class SimNode(Node):
         rtf, rate = param('real_time_factor').value, param('joint_state_rate').value
         job = self._disturbance
         if rtf == 0.0 and job is not None and job.work is not None:
-            rtf = 1.0   # the world only holds while it certifies: the CPU is the worker's
+            rtf = CERTIFY_PACE
         now = time.monotonic()
-        deadline = now + BUSY / param('step_rate').value
+        deadline = now + (1.0 if rtf == 0.0 else BUSY) / param('step_rate').value
         if rtf != self._rtf:  # a new factor paces from now on
             self._rtf, self._wall0, self._sim0 = rtf, now, self.cell.time
         if rtf == 0.0:
@@ -341,7 +357,8 @@ class SimNode(Node):
         Publish the physics' state now: /clock, joint states, /tf.
 
         The trajectory controller then gives its feedback and checks its goal. /tf goes out
-        once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps).
+        once per stamp, as robot_state_publisher's (tf2 warns of repeated stamps), and only
+        while someone listens: its transforms are a tenth of the loop's time at factor 0.
         """
         self._since_sample, self._sampled_at = 0, time.monotonic()
         stamp = self._publish_clock()
@@ -350,7 +367,7 @@ class SimNode(Node):
                          velocity=js.velocities.tolist(), effort=js.efforts.tolist())
         msg.header.stamp = stamp
         self._joint_pub.publish(msg)
-        if stamp != self._tf_stamp:
+        if stamp != self._tf_stamp and self._tf_pub.get_subscription_count():
             self._tf_pub.publish(self._tf_of(msg))
             self._tf_stamp = stamp
         self.controller.update()
@@ -419,40 +436,48 @@ class SimNode(Node):
             self.get_logger().warn(f'rejected gripper command: {e}')
 
     # --- services -------------------------------------------------------------------
-    def _on_spawn(self, req: SpawnObject.Request,
-                  res: SpawnObject.Response) -> SpawnObject.Response:
-        def work() -> str:
+    async def _on_spawn(self, req: SpawnObject.Request,
+                        res: SpawnObject.Response) -> SpawnObject.Response:
+        async def work() -> str:
             if req.shape and req.polygon.points:
                 raise ValueError('give a shape or a polygon, not both')
-            if req.shape:
-                poly, name = shapes.get(req.shape), req.shape
-            elif req.polygon.points:
-                fp_polygon.check_vertex_count(len(req.polygon.points))   # before any work
-                poly = fp_polygon.as_polygon(msg_to_polygon(req.polygon))
-                name = f'polygon_{polygon_key(poly)[:8]}'
-            else:
-                poly, name = random_objects.generate(req.seed), f'random_{req.seed}'
             pose = None
             if not req.random_pose:
                 if not all(math.isfinite(v) for v in (req.x, req.y, req.yaw)):
                     raise ValueError(f'pose is not finite: x={req.x} y={req.y} yaw={req.yaw}')
                 self._check_on_table(req.x, req.y)
                 pose = (req.x, req.y, req.yaw)
-            if self._disturbance is not None and self._disturbance.steps is not None:
-                # a push of the object replaced ends (a certification has its snapshot)
-                self._end_disturbance(error=ValueError('the object was replaced (sim/spawn_'
-                                                       'object) during the push'))
-            if req.reset_robot:
-                self.cell.reset()
-            self.cell.spawn_object(poly, pose, np.random.default_rng(req.seed))
-            if self._camera is not None:
-                self._camera.set_object(poly)
-            pose = self.cell.object_world_pose()
-            res.object_name, res.polygon = name, polygon_to_msg(poly)
-            res.x, res.y, res.yaw = (float(v) for v in pose)
-            self._object_pub.publish(String(data=name))
-            return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
-        return serve(self, 'sim/spawn_object', work, res)
+            if req.shape:
+                poly, name = shapes.get(req.shape), req.shape
+            elif req.polygon.points:
+                fp_polygon.check_vertex_count(len(req.polygon.points))   # before any work
+                poly = msg_to_polygon(req.polygon)
+                name = ''
+            else:
+                poly, name = random_objects.generate(req.seed), f'random_{req.seed}'
+            # checked, and its files written, beside the physics; the world steps meanwhile
+            poly = await in_thread(self, self._preparer, lambda: self.cell.prepare_object(poly))
+            name = name or f'polygon_{polygon_key(poly)[:8]}'
+            return self._place(poly, name, pose, req, res)
+        return await serve_async(self, 'sim/spawn_object', work, res)
+
+    def _place(self, poly: np.ndarray, name: str, pose: tuple[float, float, float] | None,
+               req: SpawnObject.Request, res: SpawnObject.Response) -> str:
+        """Replace the object by the prepared ``poly`` (the request is checked); a message."""
+        if self._disturbance is not None and self._disturbance.steps is not None:
+            # a push of the object replaced ends (a certification has its snapshot)
+            self._end_disturbance(error=ValueError('the object was replaced (sim/spawn_'
+                                                   'object) during the push'))
+        if req.reset_robot:
+            self.cell.reset()
+        self.cell.spawn_object(poly, pose, np.random.default_rng(req.seed))
+        if self._camera is not None:
+            self._camera.set_object(poly)
+        pose = self.cell.object_world_pose()
+        res.object_name, res.polygon = name, polygon_to_msg(poly)
+        res.x, res.y, res.yaw = (float(v) for v in pose)
+        self._object_pub.publish(String(data=name))
+        return f'spawned {name} at x={res.x:.3f} y={res.y:.3f} yaw={res.yaw:.3f}'
 
     def _lifted_by(self) -> float:
         """Height (m) of the object's base above the table top."""
@@ -482,21 +507,18 @@ class SimNode(Node):
             if req.exact:
                 push = Push(vector(req.force_vector, 'force_vector', 100.0),
                             vector(req.offset, 'offset', 0.1))
-                if self.cell.object is None:
-                    raise ValueError('no object spawned')
             else:
                 lo, hi = req.force_min, req.force_max
                 if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi <= 100.0):
                     raise ValueError(f'need 0 <= force_min <= force_max <= 100 N, got {lo}, {hi}')
-                self._check_grasped()
                 push = random_push(np.random.default_rng(req.seed), (lo, hi))
+            self._check_grasped()   # a push of an object on the table would throw it away
             res.force = float(np.linalg.norm(push.force))
             res.displacement, res.rotation = await self._disturb(
                 steps=self.cell.push_steps(push, dur))
-            d = self.cell.cfg['disturbance']
-            res.held = bool(res.displacement < float(d['threshold_position'])
-                            and res.rotation < float(d['threshold_angle'])
-                            and self._lifted_by() >= LIFTED)
+            res.held = (held_within(res.displacement, res.rotation,
+                                    self.cell.cfg['disturbance'])
+                        and self._lifted_by() >= LIFTED)
             return (f'held={res.held} after {res.force:.2f} N for {dur:g} s: moved '
                     f'{1e3 * res.displacement:.2f} mm, {math.degrees(res.rotation):.2f} deg')
 
@@ -572,6 +594,7 @@ class SimNode(Node):
     def destroy_node(self) -> None:
         """Finish a running certification, release the physics clients with the node."""
         self._worker.shutdown(wait=True, cancel_futures=True)
+        self._preparer.shutdown(cancel_futures=True)
         if self._camera is not None:
             self._camera.close()
         self.controller.destroy()

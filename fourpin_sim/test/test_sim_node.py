@@ -46,6 +46,8 @@ from fourpin_msgs.msg import GripperCommand
 from fourpin_msgs.srv import Disturb, GraspState, SpawnObject
 from tf2_msgs.msg import TFMessage
 
+pytestmark = pytest.mark.graph  # a real sim_node process
+
 DOMAIN = int(os.environ.get('ROS_DOMAIN_ID', '100')) % 232
 CAMERA_RATE = 10.0  # Hz
 JOINT_RATE = 50.0  # Hz, the default joint_state_rate
@@ -271,8 +273,8 @@ def test_a_refused_spawn_changes_nothing(graph):
     np.testing.assert_allclose(graph.joint_positions(kinematics.JOINT_NAMES), arm, atol=1e-3)
 
 
-def test_grasp_state_and_an_exact_push_of_an_object_on_the_table(graph):
-    """sim/grasp_state puts the object in {G}; an exact push moves it along its force."""
+def test_grasp_state_and_a_refused_exact_push_of_an_object_on_the_table(graph):
+    """sim/grasp_state puts the object in {G}; an exact push needs a held object: refused."""
     res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
         shape='cube', x=0.45, y=0.05, yaw=0.3, reset_robot=True))
     assert res.success, res.message
@@ -285,12 +287,45 @@ def test_grasp_state_and_an_exact_push_of_an_object_on_the_table(graph):
     in_g = np.linalg.inv(arm.gripper_pose(home)) @ np.array([0.45, 0.05, state.height, 1.0])
     np.testing.assert_allclose([state.x, state.y], in_g[:2], atol=2e-3)
     push = graph.call(Disturb, '/sim/disturb', Disturb.Request(
-        exact=True, duration=0.5, force_vector=Vector3(x=5.0)))
-    assert push.success and not push.held, push.message   # slid along the table: not held
-    assert push.force == pytest.approx(5.0) and push.displacement > 1e-3
+        exact=True, duration=0.5, force_vector=Vector3(x=100.0)))
+    assert not push.success and 'nothing is grasped' in push.message, push.message
     after = graph.call(GraspState, '/sim/grasp_state', GraspState.Request())
-    moved = np.linalg.inv(arm.gripper_pose(home))[:3, :3] @ np.array([1.0, 0.0, 0.0])
-    assert np.dot([after.x - state.x, after.y - state.y], moved[:2]) > 1e-3  # along +x_W
+    np.testing.assert_allclose([after.x, after.y, after.gamma],
+                               [state.x, state.y, state.gamma], atol=1e-6)   # not thrown
+
+
+@pytest.fixture
+def grasped(monkeypatch):
+    """
+    Yield (sim_node, a probe node, their executor): an in-process sim_node (namespace
+    /inproc) that counts an object on the table as grasped.
+
+    For the push loop's behaviour without a grasp first; the graph's sim_node refuses such
+    a push (test_grasp_state_and_a_refused_exact_push_of_an_object_on_the_table).
+    """
+    rclpy.init(args=['--ros-args', '-r', '__ns:=/inproc', '-p', 'camera_rate:=0.0'])
+    node = probe = None
+    try:
+        node = SimNode()
+        monkeypatch.setattr(node, '_check_grasped', lambda: None)
+        probe = rclpy.create_node('probe', namespace='/inproc')
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.add_node(probe)
+        yield node, probe, executor
+    finally:
+        for n in (probe, node):
+            if n is not None:
+                n.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _call(executor, client, request, timeout=60.0):
+    """Call a service of the in-process graph; its response."""
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(request)
+    assert spin_until_done(executor, future, timeout), f'no reply from {client.srv_name}'
+    return future.result()
 
 
 @pytest.mark.parametrize('request_fields, reason', [
@@ -447,42 +482,51 @@ def test_a_new_goal_or_a_topic_trajectory_preempts_a_goal(graph):
     assert graph.spin_until(lambda: np.abs(graph.arm()[1] - start).max() < 0.01, 10.0)
 
 
-def test_the_world_keeps_moving_during_a_push(graph):
-    """An exact push of 2 s runs in the physics loop: fresh joint states and /tf meanwhile."""
-    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
-        shape='cube', x=0.45, y=0.05, yaw=0.3))
+def test_the_world_keeps_moving_during_a_push(grasped):
+    """
+    An exact push of 2 s runs in the physics loop, in real time: fresh joint states and
+    /tf meanwhile; the object moves along the force.
+    """
+    node, probe, executor = grasped
+    spawn = probe.create_client(SpawnObject, 'sim/spawn_object')
+    res = _call(executor, spawn, SpawnObject.Request(shape='cube', x=0.45, y=0.05, yaw=0.3))
     assert res.success, res.message
-    graph.joints.clear()
-    graph.tfs.clear()
+    joints, tfs = [], []
+    probe.create_subscription(JointState, 'joint_states', joints.append, 1000)
+    probe.create_subscription(TFMessage, 'tf', tfs.append, 1000)
+    start = node.cell.object_world_pose()
     t0 = time.monotonic()
-    push = graph.call(Disturb, '/sim/disturb', Disturb.Request(
+    push = _call(executor, probe.create_client(Disturb, 'sim/disturb'), Disturb.Request(
         exact=True, duration=2.0, force_vector=Vector3(x=3.0)))
     wall = time.monotonic() - t0
     assert push.success and push.displacement > 1e-3, push.message
+    assert node.cell.object_world_pose()[0] - start[0] > 1e-3       # along +x_W
     settle = config.load('sim')['disturbance']['settle_time']
     assert wall > 0.9 * (2.0 + settle)              # in real time, not all at once
-    stamps = [seconds(j.header.stamp) for j in graph.joints]
+    stamps = [seconds(j.header.stamp) for j in joints]
     assert np.all(np.diff(stamps) > 0)
     assert len(stamps) >= 0.8 * JOINT_RATE * wall, (len(stamps), wall)
-    assert len(graph.tfs) >= 0.8 * JOINT_RATE * wall, (len(graph.tfs), wall)
+    assert len(tfs) >= 0.8 * JOINT_RATE * wall, (len(tfs), wall)
 
 
-def test_a_spawn_during_a_push_ends_the_push(graph):
+def test_a_spawn_during_a_push_ends_the_push(grasped):
     """The object the push acts on is replaced: the push's reply says so, the spawn works."""
-    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
-        shape='cube', x=0.45, y=0.05, yaw=0.3))
+    _node, probe, executor = grasped
+    spawn = probe.create_client(SpawnObject, 'sim/spawn_object')
+    res = _call(executor, spawn, SpawnObject.Request(shape='cube', x=0.45, y=0.05, yaw=0.3))
     assert res.success, res.message
-    client = graph.node.create_client(Disturb, '/sim/disturb')
+    client = probe.create_client(Disturb, 'sim/disturb')
     assert client.wait_for_service(timeout_sec=10.0)
     push = client.call_async(Disturb.Request(exact=True, duration=5.0,
                                              force_vector=Vector3(x=0.1)))
-    graph.spin_until(lambda: False, 0.5)
-    res = graph.call(SpawnObject, '/sim/spawn_object', SpawnObject.Request(
-        shape='H', seed=2, random_pose=True))
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    assert not push.done()
+    res = _call(executor, spawn, SpawnObject.Request(shape='H', seed=2, random_pose=True))
     assert res.success, res.message
-    assert spin_until_done(graph.executor, push, 10.0)
+    assert spin_until_done(executor, push, 10.0)
     assert not push.result().success and 'replaced' in push.result().message
-    graph.node.destroy_client(client)
 
 
 def test_a_certification_runs_beside_the_world_and_answers_every_push(monkeypatch):

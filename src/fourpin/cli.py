@@ -39,18 +39,42 @@ class CliError(Exception):
 
 
 def _polygon(args: argparse.Namespace) -> np.ndarray:
-    """The cross-section named by ``--shape`` or read from ``--polygon``."""
+    """The cross-section named by ``--shape``, read from ``--polygon`` or cut from ``--mesh``."""
     from fourpin import polygon, shapes
+    part = _part(args)
+    if part is not None:
+        return part.polygon
     if args.shape is not None:
         return shapes.get(args.shape)
     return polygon.from_json(args.polygon)
 
 
+def _part(args: argparse.Namespace) -> Any:
+    """The :class:`fourpin.parts.Part` of ``--mesh`` (``--scale``, ``--pose``), else None.
+
+    Loaded once per command (kept on ``args``)."""
+    if getattr(args, "mesh", None) is None:
+        if getattr(args, "scale", None) is not None or getattr(args, "pose", None) is not None:
+            raise CliError("--scale and --pose go with --mesh")
+        return None
+    if getattr(args, "_part", None) is None:
+        from fourpin import parts
+        args._part = parts.load(args.mesh, 1.0 if args.scale is None else args.scale,
+                                0 if args.pose is None else args.pose)
+    return args._part
+
+
 def _add_object(p: argparse.ArgumentParser) -> None:
-    """``--shape NAME | --polygon FILE`` (one required)."""
+    """``--shape NAME | --polygon FILE | --mesh FILE [--scale S] [--pose K]`` (one required)."""
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--shape", help="one of the paper's shapes (see `fourpin shapes`)")
     g.add_argument("--polygon", help='JSON file {"vertices": [[x, y], ...]} in metres')
+    g.add_argument("--mesh", help="STL / OBJ / PLY part: planned on the outline the pins "
+                   "meet on its stable pose (fourpin.parts)")
+    p.add_argument("--scale", type=float, help="with --mesh: factor to metres "
+                   "(0.001 for a millimetre file; default 1)")
+    p.add_argument("--pose", type=int, help="with --mesh: stable pose, 0 = the most likely "
+                   "(default), 1 the next, ...")
 
 
 def _emit(args: argparse.Namespace, obj: dict[str, Any], text: str) -> None:
@@ -66,19 +90,28 @@ def _cmd_shapes(args: argparse.Namespace) -> int:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from fourpin.planner import plan
+    poly = _polygon(args)
+    part = _part(args)
+    extra = {} if part is None else {"part": part.summary()}
+    about = "" if part is None else (
+        f"part {part.height * 1e3:.1f} mm tall on stable pose {part.pose} "
+        f"(p = {part.probability:.2f}), outline of {len(part.polygon)} vertices in the "
+        f"contact band {part.band[0] * 1e3:.1f}-{part.band[1] * 1e3:.1f} mm"
+        + "".join(f"\n  {n}" for n in part.notes) + "\n")
     t0 = time.perf_counter()
-    g = plan(_polygon(args))
+    g = plan(poly)
     if g is None:
         msg = "no form-closure grasp exists within the gripper's ranges"
         _emit(args, {"form_closure": False, "message": msg,
-                     "planning_time_s": time.perf_counter() - t0}, msg)
+                     "planning_time_s": time.perf_counter() - t0, **extra}, about + msg)
         return 1
-    out = g.to_json()
+    out = {**g.to_json(), **extra}
     x, y, gam = g.pose
-    text = (f"p1 {g.params.p1:.4f}  p2 {g.params.p2:.4f}  q {g.params.q:.4f}  "
-            f"r {g.params.r:.4f} m\npose x {x:.4f} y {y:.4f} m  gamma {gam:.4f} rad\n"
-            f"gqs {g.gqs:.3f}  form closure {g.form_closure}  valley depth >= "
-            f"{g.depth * 1e3:.2f} mm  ({g.planning_time_s:.3f} s)")
+    text = about + (
+        f"p1 {g.params.p1:.4f}  p2 {g.params.p2:.4f}  q {g.params.q:.4f}  "
+        f"r {g.params.r:.4f} m\npose x {x:.4f} y {y:.4f} m  gamma {gam:.4f} rad\n"
+        f"gqs {g.gqs:.3f}  form closure {g.form_closure}  valley depth >= "
+        f"{g.depth * 1e3:.2f} mm  ({g.planning_time_s:.3f} s)")
     _emit(args, out, text)
     return 0
 

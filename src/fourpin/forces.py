@@ -7,10 +7,13 @@ ROS, so that both apply the same forces from the same seeds.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
+from fourpin import config
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,20 @@ def random_push(rng: np.random.Generator, magnitude: tuple[float, float],
         rad, phi = max_offset * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
         offset[:2] = rad * np.cos(phi), rad * np.sin(phi)
     return Push(force, offset)
+
+
+def held_within(displacement: float | np.ndarray, rotation: float | np.ndarray,
+                disturbance: Mapping[str, Any] | None = None) -> bool | np.ndarray:
+    """Whether an object that moved ``displacement`` m and ``rotation`` rad in {G} is
+    held: both strictly below ``threshold_position`` and ``threshold_angle`` of
+    ``disturbance`` (default: ``disturbance`` of config/sim.yaml, 2 mm and 2 deg).
+
+    Broadcasts: scalars give a bool, arrays a bool array of their broadcast shape.
+    """
+    d = config.load("sim")["disturbance"] if disturbance is None else disturbance
+    out = np.logical_and(np.asarray(displacement, dtype=float) < float(d["threshold_position"]),
+                         np.asarray(rotation, dtype=float) < float(d["threshold_angle"]))
+    return bool(out) if out.ndim == 0 else out
 
 
 @dataclass(frozen=True)

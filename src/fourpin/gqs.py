@@ -29,7 +29,6 @@ then look-ups plus a few exact envelope evaluations. Lengths in metres, angles i
 from __future__ import annotations
 
 import copy
-from collections import OrderedDict
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -38,6 +37,7 @@ from fourpin import config
 from fourpin import polygon as P
 from fourpin.closure import form_closure_exact
 from fourpin.gripper import GripperParams, GripperSpec, default_spec, pins_from_params
+from fourpin.lru import LruCache
 from fourpin.region import Region, Silhouette, pin_abscissae
 from fourpin.valleys import ValleyMap, analyse, local_minima
 
@@ -97,7 +97,7 @@ class GraspScorer:
         self._round = float(cfg["gqs_round"])
         self._size = int(cfg["gqs_cache_size"])
         self._q_star_tries = int(cfg["q_star_tries"])
-        self._cache: OrderedDict[tuple[int, int, int], _Entry] = OrderedDict()
+        self._cache: LruCache[tuple[int, int, int], _Entry] = LruCache(self._size)
         self._thinned: dict[float, GraspScorer] = {}
 
     def thinned(self, margin: float) -> GraspScorer:
@@ -113,7 +113,7 @@ class GraspScorer:
             out.silhouette = Silhouette(self.polygon, out.spec,
                                         float(sil.gammas[1] - sil.gammas[0]), sil.du,
                                         tables=False)
-            out._cache, out._thinned = OrderedDict(), {}
+            out._cache, out._thinned = LruCache(self._size), {}
             self._thinned[key] = out
         return self._thinned[key]
 
@@ -125,16 +125,8 @@ class GraspScorer:
     def _entry(self, p1: float, p2: float, r: float) -> _Entry:
         """LRU entry of the setting (rounded to ``gqs_round``), computed on a miss."""
         key = tuple(int(round(v / self._round)) for v in (p1, p2, r))
-        hit = self._cache.get(key)
-        if hit is not None:
-            self._cache.move_to_end(key)
-            return hit
-        reg = self.silhouette.region(p1, p2, r, *self._strides)
-        entry = _Entry(reg)
-        self._cache[key] = entry
-        if len(self._cache) > self._size:
-            self._cache.popitem(last=False)
-        return entry
+        return self._cache.get(key, lambda: _Entry(self.silhouette.region(p1, p2, r,
+                                                                          *self._strides)))
 
     def _q_star(self, reg: Region) -> float | None:
         """q of the region's global form-closure valley, refined to exact contact.

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fourpin.planar import wrap_angle
+
 JOINT_NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
                "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
 D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
@@ -46,10 +48,6 @@ def forward_kinematics(q: np.ndarray) -> np.ndarray:
     for i in range(1, 6):
         t = t @ _dh(q[..., i], D[i], A[i], ALPHA[i])
     return t
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def ik_solutions(t06: np.ndarray) -> np.ndarray:
@@ -100,10 +98,10 @@ def ik_solutions(t06: np.ndarray) -> np.ndarray:
                 sols.append([th1, th2, th3, th4, th5, th6])
     if not sols:
         return np.zeros((0, 6))
-    q = _wrap(np.array(sols))
+    q = wrap_angle(np.array(sols))
     q = np.array([_newton(t, qi, steps=2) for qi in q])
     err = np.array([pose_error(forward_kinematics(qi), t) for qi in q])
-    return _wrap(q[err[:, 0] < 1e-4])
+    return wrap_angle(q[err[:, 0] < 1e-4])
 
 
 def pose_error(t: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -155,7 +153,7 @@ def inverse_kinematics(t06: np.ndarray, seed: np.ndarray | None = None) -> np.nd
         raise ValueError("IK target out of the UR5e's reach: "
                          f"flange position {np.round(np.asarray(t06)[:3, 3], 4).tolist()} m")
     seed = np.zeros(6) if seed is None else np.asarray(seed, dtype=float)
-    sols = seed + _wrap(sols - seed)  # same angles, 2 pi branch nearest the seed
+    sols = seed + wrap_angle(sols - seed)  # same angles, 2 pi branch nearest the seed
     ok = np.all(np.abs(sols) <= LIMITS + 1e-9, axis=1)
     if not np.any(ok):
         raise ValueError("every IK solution violates the UR5e joint limits")

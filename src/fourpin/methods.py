@@ -43,7 +43,8 @@ def plan_polygon(poly: np.ndarray) -> Plan | None:
     t0 = time.perf_counter()
     g = plan(poly)
     dt = time.perf_counter() - t0
-    return None if g is None else (g.params, g.pose, dt, "planner", g.depth)
+    return None if g is None else Plan(params=g.params, pose=g.pose, planning_time_s=dt,
+                                       source="planner", depth=g.depth)
 
 
 class GraspMethod:
@@ -70,5 +71,5 @@ class GraspMethod:
             return self.planner(polygon_from_image(rgb, self.camera))
         g = self.policy.plan(rgb, REGRASP_TURNS[attempt % len(REGRASP_TURNS)],
                              aim=self.method == "policy")
-        return (g.params, inverse(g.grasp_in_view), float(g.planning_time_s), g.source,
-                g.depth)
+        return Plan(params=g.params, pose=inverse(g.grasp_in_view),
+                    planning_time_s=float(g.planning_time_s), source=g.source, depth=g.depth)

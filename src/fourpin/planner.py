@@ -33,6 +33,7 @@ from scipy.ndimage import minimum_filter
 from fourpin import config
 from fourpin.gqs import GraspScorer
 from fourpin.gripper import GripperParams, pins_from_params
+from fourpin.planar import wrap_angle
 from fourpin.polygon import inverse_transform_points, signed_distance
 
 
@@ -170,7 +171,7 @@ class _Search:
         xr, gr = snapped if snapped is not None else rs.refine(
             c.p1, c.p2, c.r, x, g, hx=self.robust_shift[0] / 4,
             hg=np.deg2rad(self.robust_shift[1]) / 4, precision=2e-6)
-        dg = abs(float(np.mod(gr - g + np.pi, 2 * np.pi) - np.pi))
+        dg = abs(float(wrap_angle(gr - g)))
         if abs(xr - x) > self.robust_shift[0] or dg > np.deg2rad(self.robust_shift[1]):
             return False
         q, y = rs.close(c.p1, c.p2, c.r, xr, gr)
@@ -202,7 +203,7 @@ class _Search:
         depth, x, g = self.minima(p1, p2, r)
         if not len(depth):
             return None
-        dg = np.abs(np.mod(g - best.gamma + np.pi, 2 * np.pi) - np.pi) / self.dg
+        dg = np.abs(wrap_angle(g - best.gamma)) / self.dg
         dist = np.maximum(np.abs(x - best.x) / self.dx, dg)
         k = int(np.argmin(dist))
         if dist[k] > 3:

@@ -17,6 +17,18 @@ before any other check so that a huge input costs nothing; and a size floor
 (:func:`min_size`): a minimum width of ``min_width_px`` camera pixels at the view distance
 and a largest extent of ``p_min - 2 * pin_radius``.
 
+Zero-width spikes and slits (:func:`slivers`): a part of the region, or of the gap
+beside it, that is narrower than ``SLIVER_WIDTH`` (0.02 mm) all along and reaches more
+than ``SLIVER_REACH`` (0.2 mm) out of the rest is refused, naming where it is and how far
+it reaches.
+Slices of meshes make them (a ring that runs (7.38, 6.07) -> (7.38, -3.33) -> (7.38, 6.89)
+mm with its x a few micrometres apart): no pin can hold such a fin, the camera cannot
+see it, and the planner would push on it. They are found by a mitred morphological
+opening of width ``SLIVER_WIDTH`` of the region (spikes, bridges) and of its complement
+(slits), which leaves sharp but real corners as they are. :func:`as_polygon` refuses
+them; :func:`remove_slivers` cuts them off and says what it cut (``fourpin.parts`` does
+so on a mesh's outline and reports it).
+
 The distance queries (:func:`signed_distance`, :func:`nearest_boundary`) are vectorised
 over M points x N edges; they sit on the GQS hot path.
 """
@@ -38,6 +50,12 @@ from fourpin.gripper import GripperSpec, default_spec
 DEDUPE_TOL = 1e-9
 # Smallest accepted area (m^2): one square micrometre.
 MIN_AREA = 1e-12
+# Zero-width features (module docstring): a spike, slit or bridge narrower than
+# SLIVER_WIDTH all along that reaches more than SLIVER_REACH from the rest of the region.
+SLIVER_WIDTH = 2e-5
+SLIVER_REACH = 2e-4
+# Mitre limit of the openings that find them: a corner sharper than ~0.1 deg is cut back.
+_SLIVER_MITRE = 1e3
 # Orientations sampled by the span check, in addition to the hull's edge directions.
 _SPAN_ANGLES = np.linspace(0.0, np.pi, 360, endpoint=False)
 
@@ -51,7 +69,8 @@ def as_polygon(vertices: Any, *, check_span: bool = True,
     is wrong and where (input vertex indices), for: more than ``max_vertices`` of
     ``config/objects.yaml`` (checked first, in O(1): :func:`check_vertex_count`), a wrong
     shape, NaN/inf, fewer than 3 distinct non-collinear vertices, a spike (an edge
-    doubling back on the previous one), a self-intersection, zero area, or
+    doubling back on the previous one), a self-intersection, zero area, a zero-width
+    spike or slit (:func:`slivers`), or
     (``check_span``) an object larger than the gripper can span or smaller than the
     camera and the pins can resolve (module docstring, :func:`check_size`; ranges from
     ``spec`` or ``config/gripper.yaml``).
@@ -84,11 +103,111 @@ def as_polygon(vertices: Any, *, check_span: bool = True,
         raise ValueError(f"polygon has zero area ({abs(a):.3g} m^2)")
     if a < 0:
         v = v[::-1].copy()
+        idx = idx[::-1]
+    found = slivers(v)
+    if found:
+        raise ValueError(_sliver_message(v, idx, found[0]))
     if check_span:
         spec = spec or default_spec()
         check_size(v, spec)
         _check_span(v, spec)
     return v
+
+
+def slivers(poly: np.ndarray) -> list[tuple[str, float, np.ndarray]]:
+    """Zero-width spikes and slits of a simple polygon (m): ``(kind, reach m, tip (2,))``.
+
+    ``kind`` is ``"spike"`` (a fin or bridge of the region narrower than ``SLIVER_WIDTH``
+    all along) or ``"slit"`` (a gap into it as narrow); ``tip`` is its point farthest
+    from the rest (of the region for a spike, of the outside for a slit), ``reach`` that
+    distance. Those reaching at most ``SLIVER_REACH`` (the rounding of a corner, a tiny
+    chamfer) are not listed. Farthest-reaching first.
+    """
+    return [(kind, reach, tip) for kind, reach, tip, _ in _slivers(shapely.Polygon(poly))]
+
+
+def remove_slivers(poly: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Cut the :func:`slivers` off a simple polygon (m): (the polygon, what was cut).
+
+    Spikes are cut off where they leave the rest and slits filled; the rest is unchanged.
+    Each note names the kind, where it was and how far it reached, in mm. The result has
+    not been through :func:`as_polygon` (its span and size are not checked here).
+    """
+    g = shapely.Polygon(poly)
+    notes = []
+    for _ in range(3):                      # cutting a spike may leave a slit behind
+        found = _slivers(g)
+        if not found:
+            break
+        for kind, reach, tip, piece in found:
+            g = g.difference(piece) if kind == "spike" else g.union(piece)
+            notes.append(f"removed a zero-width {kind} at ({tip[0] * 1e3:.2f}, "
+                         f"{tip[1] * 1e3:.2f}) mm, {reach * 1e3:.2f} mm from the rest")
+        if isinstance(g, shapely.MultiPolygon):   # a cut bridge: keep the larger side
+            g = max(g.geoms, key=lambda q: q.area)
+        if not isinstance(g, shapely.Polygon) or g.is_empty:
+            raise ValueError("polygon is nothing but zero-width spikes and slits")
+        g = shapely.Polygon(_drop_folds(np.asarray(g.exterior.coords)[:-1]))
+    return _drop_folds(np.asarray(g.exterior.coords)[:-1]), notes
+
+
+def _drop_folds(v: np.ndarray) -> np.ndarray:
+    """Remove the zero-area folds a GEOS overlay may leave: a vertex where the ring runs
+    straight back on itself (as :func:`_dedupe` would refuse), and repeated vertices."""
+    v = np.asarray(v, float)
+    while len(v) > 3:
+        nxt = np.roll(v, -1, axis=0)
+        same = np.linalg.norm(nxt - v, axis=1) <= DEDUPE_TOL
+        if same.any():
+            v = v[~same]
+            continue
+        prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+        d_in, d_out = v - prev, nxt - v
+        cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+        off = np.abs(cross) / np.maximum(np.linalg.norm(nxt - prev, axis=1), DEDUPE_TOL)
+        back = (off <= DEDUPE_TOL) & (np.einsum("nk,nk->n", d_in, d_out) < 0)
+        if not back.any():
+            break
+        v = np.delete(v, int(np.flatnonzero(back)[0]), axis=0)
+    return v
+
+
+def _slivers(g: shapely.Polygon) -> list[tuple[str, float, np.ndarray, Any]]:
+    """:func:`slivers` with each one's region (a shapely polygon) to cut or fill."""
+    # A sliver's sides are closer than SLIVER_WIDTH, so some vertex lies that close to an
+    # edge it is not on (GEOS's minimum clearance, O(N log N)): the openings, ~0.1 ms per
+    # vertex, run only then.
+    if shapely.minimum_clearance(g) >= 2 * SLIVER_WIDTH:
+        return []
+    e = SLIVER_WIDTH / 2
+    out = []
+    box = shapely.box(*g.bounds).buffer(4 * SLIVER_REACH, join_style="mitre")
+    for kind, region in (("spike", g), ("slit", box.difference(g))):
+        opened = region.buffer(-e, join_style="mitre", mitre_limit=_SLIVER_MITRE).buffer(
+            e, join_style="mitre", mitre_limit=_SLIVER_MITRE)
+        if opened.is_empty:                  # all of it thin: the size checks say so
+            continue
+        thin = region.difference(opened)
+        for piece in getattr(thin, "geoms", [thin]):
+            if not isinstance(piece, shapely.Polygon) or piece.is_empty:
+                continue
+            pts = shapely.points(np.asarray(piece.exterior.coords))
+            d = shapely.distance(opened, pts)
+            k = int(np.argmax(d))
+            if d[k] > SLIVER_REACH:
+                out.append((kind, float(d[k]), shapely.get_coordinates(pts[k])[0], piece))
+    return sorted(out, key=lambda f: -f[1])
+
+
+def _sliver_message(v: np.ndarray, idx: np.ndarray,
+                    found: tuple[str, float, np.ndarray]) -> str:
+    """The refusal of a zero-width spike or slit, naming the nearest input vertex."""
+    kind, reach, tip = found
+    k = int(idx[int(np.argmin(np.linalg.norm(v - tip, axis=1)))])
+    return (f"polygon has a zero-width {kind} at vertex {k} ({tip[0] * 1e3:.2f}, "
+            f"{tip[1] * 1e3:.2f}) mm, {reach * 1e3:.2f} mm from the rest and narrower "
+            f"than {SLIVER_WIDTH * 1e3:.2g} mm all along (cut it off: "
+            "fourpin.polygon.remove_slivers)")
 
 
 def max_vertices() -> int:

@@ -1,4 +1,9 @@
-"""Provenance of files: their SHA-256, and the check of a file against its recorded hash.
+"""Provenance: files' SHA-256, the command that ran, fingerprints, trusted loading.
+
+What a result records so that it can be compared later: the SHA-256 of the files it
+depends on (:func:`file_sha256`), the exact command (:func:`command_line`) and a short
+:func:`fingerprint` of the settings its numbers depend on (``fourpin table2``'s journal
+refuses to mix trials of other settings by it).
 
 A policy zip holds pickles, and unpickling runs whatever code the file names, so a model
 file is read only when its SHA-256 equals the one recorded when it was written (for the
@@ -12,7 +17,11 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
+import shlex
+import sys
 from pathlib import Path
+from typing import Any
 
 
 class UntrustedFileError(ValueError):
@@ -22,6 +31,25 @@ class UntrustedFileError(ValueError):
 def file_sha256(path: str | Path) -> str:
     """SHA-256 (hex) of a file's bytes."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def command_line(program: str = "fourpin", argv: list[str] | None = None) -> str:
+    """The command that is running, as typed, for a result's record: ``program`` (how it
+    was started, e.g. ``"python bench/bench_graph.py"``) and the arguments of ``argv``
+    (default ``sys.argv``; its first item, the executable, is replaced by ``program``),
+    each quoted for a POSIX shell where it needs to be."""
+    args = sys.argv if argv is None else argv
+    return " ".join([program, *map(shlex.quote, args[1:])])
+
+
+def fingerprint(*parts: Any) -> str:
+    """Short SHA-256 (16 hex digits) of ``parts`` in turn: a ``str`` as its UTF-8 text
+    (e.g. a file's SHA-256), anything else as its JSON with sorted keys (configs, lists
+    of names). Equal parts give equal fingerprints, on any machine and Python."""
+    h = hashlib.sha256()
+    for part in parts:
+        h.update((part if isinstance(part, str) else json.dumps(part, sort_keys=True)).encode())
+    return h.hexdigest()[:16]
 
 
 def add_argument(parser: argparse.ArgumentParser) -> None:

@@ -30,14 +30,16 @@ Every draw is scaled so its largest extent lies in ``random.size`` of
 :func:`fourpin.polygon.as_polygon`. An invalid draw is retried with the derived seed
 ``(seed, attempt)``, so ``generate(seed)`` is deterministic. Lengths in metres.
 
-Object sets (:func:`object_set`, names in :data:`SET_NAMES`), each from its own seed
-range in ``random:`` of ``config/objects.yaml``: ``training`` (mixed, for learning),
-``validation`` (mixed, for choosing methods and settings), ``test``, ``test2``, ``test3``,
-``test4`` and ``test5`` (mixed, held out), ``family:<name>`` (one held-out family, never used in
-training) and ``families`` (all held-out families, taken in turn: object i is of family
-``HELD_OUT_FAMILIES[i % 5]``, :func:`family_of`); ``families_validation`` (for choosing
-settings), ``families2``, ``families3`` and ``families4`` (a second, third and fourth
-family test set) are drawn the same way from other seeds of each family's block.
+Object sets (:func:`object_set`, names in :data:`SET_NAMES`) are data: ``sets:`` of
+``config/objects.yaml`` gives each its seeds. A mixed set (``seed_start``) is
+``generate(seed_start + i)``: ``training`` (for learning), ``validation`` (for choosing
+methods and settings), ``test``, ``test2``, ``test3``, ``test4`` and ``test5`` (held
+out). A family split (``family_offset``) takes all held-out families in turn: object i is
+of family ``HELD_OUT_FAMILIES[i % 5]`` (:func:`family_of`), drawn from the seeds from
+``family_offset`` on in that family's block of ``random.family_seed_stride`` seeds:
+``families`` (the family test set), ``families_validation`` (for choosing settings),
+``families2``, ``families3`` and ``families4`` (more family test sets). ``family:<name>``
+is the ``families`` split of one held-out family alone (never used in training).
 """
 
 from __future__ import annotations
@@ -58,18 +60,11 @@ from fourpin.polygon import as_polygon, centered
 FAMILIES: tuple[str, ...] = ("blob", "rects", "convex", "notched")
 HELD_OUT_FAMILIES: tuple[str, ...] = ("few_vertex", "bar", "bracket", "key", "star_polygon")
 ALL_FAMILIES: tuple[str, ...] = FAMILIES + HELD_OUT_FAMILIES
-# Mixed sets by name -> their seed-start key in random: of config/objects.yaml.
-_MIXED_SETS: dict[str, str] = {"test": "test_seed_start", "test2": "test2_seed_start",
-                               "validation": "validation_seed_start",
-                               "training": "training_seed_start", "test3": "test3_seed_start",
-                               "test4": "test4_seed_start", "test5": "test5_seed_start"}
-# Sets of all held-out families in turn -> their first seed within each family's block.
-_FAMILY_SPLITS: dict[str, int] = {"families": 0, "families_validation": 50_000,
-                                  "families2": 80_000, "families3": 90_000,
-                                  "families4": 70_000}
-SET_NAMES: tuple[str, ...] = (*_MIXED_SETS, *_FAMILY_SPLITS,
+# The split whose single families are the sets family:<name>.
+_FAMILY_SETS_SPLIT = "families"
+SET_NAMES: tuple[str, ...] = (*config.load("objects")["sets"],
                               *(f"family:{f}" for f in HELD_OUT_FAMILIES))
-_FAMILY_SEED_STRIDE = 100_000   # family k of HELD_OUT_FAMILIES: family_seed_start + k * this
+"""Every set name, in the order of ``sets:`` of config/objects.yaml, then ``family:<name>``."""
 _MAX_ATTEMPTS = 50
 
 
@@ -106,16 +101,16 @@ def generate(seed: int, family: str | None = None) -> np.ndarray:
 
 
 def training_set(n: int = 1000, skip: int = 0) -> list[np.ndarray]:
-    """``n`` training objects after the first ``skip``: ``generate(training_seed_start + i)``,
+    """``n`` training objects after the first ``skip``: ``generate(seed_start("training") + i)``,
     skip <= i < skip + n (``skip`` spares generating objects that are not wanted)."""
     if skip < 0:
         raise ValueError(f"skip must be non-negative, got {skip}")
-    return [p.copy() for p in _set(int(_cfg()["training_seed_start"]), n, skip)]
+    return [p.copy() for p in _set(seed_start("training"), n, skip)]
 
 
 def test_set(n: int = 100) -> list[np.ndarray]:
-    """The first ``n`` held-out test objects: ``generate(test_seed_start + i)``, i < n."""
-    return [p.copy() for p in _set(int(_cfg()["test_seed_start"]), n, 0)]
+    """The first ``n`` held-out test objects: ``generate(seed_start("test") + i)``, i < n."""
+    return [p.copy() for p in _set(seed_start("test"), n, 0)]
 
 
 test_set.__test__ = False  # not a pytest test despite its name
@@ -123,8 +118,8 @@ test_set.__test__ = False  # not a pytest test despite its name
 
 def test2_set(n: int = 100) -> list[np.ndarray]:
     """The first ``n`` objects of the second, untouched mixed test set:
-    ``generate(test2_seed_start + i)``, i < n."""
-    return [p.copy() for p in _set(int(_cfg()["test2_seed_start"]), n, 0)]
+    ``generate(seed_start("test2") + i)``, i < n."""
+    return [p.copy() for p in _set(seed_start("test2"), n, 0)]
 
 
 test2_set.__test__ = False  # not a pytest test despite its name
@@ -132,17 +127,18 @@ test2_set.__test__ = False  # not a pytest test despite its name
 
 def validation_set(n: int = 100) -> list[np.ndarray]:
     """The first ``n`` mixed validation objects (for choosing methods and settings):
-    ``generate(validation_seed_start + i)``, i < n."""
-    return [p.copy() for p in _set(int(_cfg()["validation_seed_start"]), n, 0)]
+    ``generate(seed_start("validation") + i)``, i < n."""
+    return [p.copy() for p in _set(seed_start("validation"), n, 0)]
 
 
 def family_set(family: str, n: int = 20) -> list[np.ndarray]:
     """The first ``n`` objects of one held-out family: ``generate(family_seed_start +
-    100000 * k + i, family)``, i < n, k its index in :data:`HELD_OUT_FAMILIES`.
+    family_seed_stride * k + family_offset + i, family)``, i < n, k its index in
+    :data:`HELD_OUT_FAMILIES` (the ``families`` split's offset: 0).
 
     Raises ValueError for a family that is not held out (the mixed ones have their sets).
     """
-    return _family_split(family, n, "families")
+    return _family_split(family, n, _FAMILY_SETS_SPLIT)
 
 
 def _family_split(family: str, n: int, split: str) -> list[np.ndarray]:
@@ -150,7 +146,7 @@ def _family_split(family: str, n: int, split: str) -> list[np.ndarray]:
     if family not in HELD_OUT_FAMILIES:
         raise ValueError(f"no family set for {family!r}; expected one of "
                          f"{', '.join(HELD_OUT_FAMILIES)}")
-    key = f"family:{family}" if split == "families" else f"{split}:{family}"
+    key = f"family:{family}" if split == _FAMILY_SETS_SPLIT else f"{split}:{family}"
     return [p.copy() for p in _set(_starts()[key], n, 0, family)]
 
 
@@ -158,15 +154,14 @@ def object_set(name: str, n: int) -> list[np.ndarray]:
     """The first ``n`` objects of the set ``name``, one of :data:`SET_NAMES`: "test",
     "test2", "test3", "test4", "test5", "validation", "training", "families",
     "families_validation", "families2", "families3", "families4" or
-    "family:<held-out family>". Raises ValueError for any other name."""
-    if name == "training":
-        return training_set(n)
-    if name in _FAMILY_SPLITS:
+    "family:<held-out family>" (``sets:`` of config/objects.yaml). Raises ValueError for
+    any other name."""
+    if name in _family_splits():
         k = len(HELD_OUT_FAMILIES)
         sets = [_family_split(f, -(-n // k), name) for f in HELD_OUT_FAMILIES]
         return [sets[i % k][i // k] for i in range(n)]
-    if name in _MIXED_SETS:
-        return [p.copy() for p in _set(_starts()[name], n, 0)]
+    if name in _sets():
+        return [p.copy() for p in _set(seed_start(name), n, 0)]
     if name.startswith("family:") and name[len("family:"):] in HELD_OUT_FAMILIES:
         return family_set(name[len("family:"):], n)
     raise ValueError(f"unknown object set {name!r}; expected one of {', '.join(SET_NAMES)}")
@@ -174,23 +169,52 @@ def object_set(name: str, n: int) -> list[np.ndarray]:
 
 def family_of(name: str, index: int) -> str | None:
     """The held-out family of object ``index`` of the set ``name``, or None for a mixed set."""
-    if name in _FAMILY_SPLITS:
+    if name in _family_splits():
         return HELD_OUT_FAMILIES[index % len(HELD_OUT_FAMILIES)]
     if name.startswith("family:"):
         return name[len("family:"):]
     return None
 
 
+def seed_start(name: str) -> int:
+    """The first seed of the mixed set ``name`` (its object i is ``generate(seed_start +
+    i)``); ValueError for a name that is no mixed set of ``sets:``."""
+    spec = _sets().get(name)
+    if spec is None or "seed_start" not in spec:
+        mixed = [s for s, spec in _sets().items() if "seed_start" in spec]
+        raise ValueError(f"no mixed object set {name!r}; expected one of {', '.join(mixed)}")
+    return int(spec["seed_start"])
+
+
+def _sets() -> dict[str, dict[str, Any]]:
+    """``sets:`` of config/objects.yaml: each set's ``seed_start`` or ``family_offset``."""
+    sets = config.load("objects")["sets"]
+    for name, spec in sets.items():
+        if not isinstance(spec, dict) or len({"seed_start", "family_offset"} & set(spec)) != 1:
+            raise ValueError(f"object set {name!r} in sets: of config/objects.yaml needs "
+                             f"one of seed_start or family_offset, got {spec!r}")
+    return sets
+
+
+def _family_splits() -> dict[str, int]:
+    """The family splits of ``sets:``: name -> first seed within each family's block."""
+    return {name: int(spec["family_offset"]) for name, spec in _sets().items()
+            if "family_offset" in spec}
+
+
 def _starts() -> dict[str, int]:
-    """First seed of every set, by set name."""
+    """First seed of every set, by set name (a family split's per family, as
+    ``<split>:<family>``; the ``families`` split's as ``family:<family>``)."""
     cfg = _cfg()
-    starts = {name: int(cfg[key]) for name, key in _MIXED_SETS.items()}
-    base = int(cfg["family_seed_start"])
-    for split, offset in _FAMILY_SPLITS.items():
-        starts.update({f"{split}:{f}": base + _FAMILY_SEED_STRIDE * k + offset
+    starts = {name: int(spec["seed_start"]) for name, spec in _sets().items()
+              if "seed_start" in spec}
+    base, stride = int(cfg["family_seed_start"]), int(cfg["family_seed_stride"])
+    for split, offset in _family_splits().items():
+        starts.update({f"{split}:{f}": base + stride * k + offset
                        for k, f in enumerate(HELD_OUT_FAMILIES)})
     # the first split is the sets' public name family:<f>
-    starts.update({f"family:{f}": starts.pop(f"families:{f}") for f in HELD_OUT_FAMILIES})
+    starts.update({f"family:{f}": starts.pop(f"{_FAMILY_SETS_SPLIT}:{f}")
+                   for f in HELD_OUT_FAMILIES})
     return starts
 
 

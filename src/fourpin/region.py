@@ -34,6 +34,7 @@ import numpy as np
 
 from fourpin import config
 from fourpin.gripper import GripperSpec, default_spec
+from fourpin.planar import wrap_angle
 
 # Sentinel height (m) of an envelope where the vertical line misses the dilated object.
 _MISS = 10.0
@@ -166,7 +167,7 @@ class Silhouette:
 
     def _arc_span(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Upward part [lo, hi] (rad, in [0, pi]) of each rotated convex-vertex normal cone."""
-        phi = np.mod(self._arc_phi + g + np.pi, 2 * np.pi) - np.pi
+        phi = wrap_angle(self._arc_phi + g)
         return np.maximum(phi, 0.0), np.minimum(phi + self._arc_turn, np.pi)
 
     def _tabulate(self) -> np.ndarray:

@@ -41,13 +41,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from fourpin import config
 from fourpin import polygon as P
-from fourpin.forces import Certification, Push, random_push
+from fourpin.forces import Certification, Push, held_within, random_push
 from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.gripper import GripperParams, default_spec, open_params
 from fourpin.kinematics import ArmModel, Trajectory
@@ -56,8 +56,16 @@ from fourpin.vision.camera import CameraModel
 from fourpin.vision.contour import polygon_from_image
 
 STAGES = ("locate", "view", "plan", "approach", "close", "lift", "hold", "push", "certify")
-Plan = tuple[GripperParams, tuple[float, float, float], float, str, float]
-"""(params, pose of {V} in {G}, planning time s, source, valley depth m) of a planner."""
+
+
+class Plan(NamedTuple):
+    """What a method's ``plan(rgb, attempt)`` returns (module docstring, step 3)."""
+
+    params: GripperParams              # (p1, p2, q, r) m to approach and close with
+    pose: tuple[float, float, float]   # (x, y m, gamma rad) of the view frame {V} in {G}
+    planning_time_s: float             # s, wall time of the timed planning call
+    source: str                        # planner, aimed or plain (policy)
+    depth: float                       # m, the grasp's valley depth bound (0: no valley)
 
 
 class Cell(Protocol):
@@ -106,7 +114,7 @@ class Cell(Protocol):
         """Stop the arm where it is, decelerating within its limits; what was measured."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GraspOutcome:
     """Result of :meth:`GraspSequence.execute` (SI units)."""
 
@@ -122,7 +130,7 @@ class GraspOutcome:
     message: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Trial:
     """Outcome of one trial of the sequence (times in s)."""
 
@@ -270,9 +278,12 @@ class GraspSequence:
                "not all pins touch the object" + ("" if lift else " (not lifted)")
                if not all(contacts) else
                "object did not follow the lift" if not lifted else "object slipped in the hand")
-        return GraspOutcome(success, tuple(float(v) for v in params.as_array()),
-                            tuple(float(v) for v in pose), tuple(contacts), lifted, in_hand,
-                            float(q_meas), tuple(float(v) for v in closed), drift, msg)
+        return GraspOutcome(success=success,
+                            params=tuple(float(v) for v in params.as_array()),
+                            pose=tuple(float(v) for v in pose), contacts=tuple(contacts),
+                            lifted=lifted, in_hand=in_hand, q=float(q_meas),
+                            pose_in_gripper=tuple(float(v) for v in closed), lift_drift=drift,
+                            message=msg)
 
     def release(self) -> None:
         """Open the palms to q_max where they are (p1, p2, r as commanded) and back {G}
@@ -322,14 +333,13 @@ class GraspSequence:
         ``(seed, index, k, 1)``, the certification from ``(seed, index, k, 2)``."""
         cell, d = self.cell, self.cfg["disturbance"]
         forces = np.random.default_rng([seed, index, k, 1])
-        limit = (float(d["threshold_position"]), float(d["threshold_angle"]))
         drift: list[tuple[float, float]] = []
 
         def push(f: float) -> bool:
             """Exactly ``f`` N for the disturbance duration; record the object's motion."""
             moved = cell.push(random_push(forces, (f, f)), float(d["duration"]))
             drift.append(moved)
-            return moved[0] < limit[0] and moved[1] < limit[1]
+            return held_within(*moved, d)
 
         def certify() -> Certification:
             cell.stage("certify")
@@ -349,9 +359,11 @@ class GraspSequence:
         def fail(stage: str, msg: str, t: float = float("nan"), planned: bool = False,
                  grasped: bool = False, held: bool = False, held_any: bool = False,
                  held_5n_any: bool = False, cert: Certification | None = None) -> Trial:
-            return Trial(index, k, planned, grasped, held, False, (False,) * len(beyond),
-                         held_any, held_5n_any, max(len(times), 1), t, tuple(drift), stage,
-                         msg, *_certified(cert), source=source, depth=depth, **executed())
+            return Trial(object=index, trial=k, planned=planned, grasped=grasped, held=held,
+                         held_5n=False, held_beyond=(False,) * len(beyond), held_any=held_any,
+                         held_5n_any=held_5n_any, attempts=max(len(times), 1),
+                         planning_time_s=t, drift=tuple(drift), failure=stage, message=msg,
+                         **_certified(cert), source=source, depth=depth, **executed())
 
         for attempt in range(self.attempts):
             if attempt:                       # the last close missed a pin: open, back off
@@ -367,12 +379,12 @@ class GraspSequence:
                 return fail("vision", str(e))
             if planned is None:
                 return fail("no_grasp", "the planner found no form-closure grasp")
-            params, pose, dt, source, depth = planned
-            times.append(dt)
+            source, depth = planned.source, planned.depth
+            times.append(planned.planning_time_s)
             dt = float(np.mean(times))
             last = attempt == self.attempts - 1
             try:
-                out = self.execute(params, pose, frame, lift_failed=last)
+                out = self.execute(planned.params, planned.pose, frame, lift_failed=last)
             except ValueError as e:           # unreachable or out-of-range grasp
                 return fail("execute", str(e), dt, planned=True)
             if all(out.contacts):
@@ -400,14 +412,17 @@ class GraspSequence:
         for f in beyond:
             still = still and push(f)
             held_beyond.append(still)
-        return Trial(index, k, True, True, True, True, tuple(held_beyond), True, True,
-                     len(times), dt, tuple(drift), "", out.message, *_certified(cert),
-                     source, depth, **executed())
+        return Trial(object=index, trial=k, planned=True, grasped=True, held=True,
+                     held_5n=True, held_beyond=tuple(held_beyond), held_any=True,
+                     held_5n_any=True, attempts=len(times), planning_time_s=dt,
+                     drift=tuple(drift), failure="", message=out.message, **_certified(cert),
+                     source=source, depth=depth, **executed())
 
 
-def _certified(cert: Certification | None) -> tuple[bool, bool, tuple[tuple[float, float], ...]]:
-    """(certified, reached closure, drift per push) of a certification, or of none."""
+def _certified(cert: Certification | None) -> dict[str, Any]:
+    """The :class:`Trial` fields ``certified``, ``reached_closure`` and ``certify_drift``
+    (m, rad per push) of a certification, or of none."""
     if cert is None:
-        return False, False, ()
-    return (cert.certified, cert.form_closure,
-            tuple((p.displacement, p.rotation) for p in cert.pushes))
+        return {"certified": False, "reached_closure": False, "certify_drift": ()}
+    return {"certified": cert.certified, "reached_closure": cert.form_closure,
+            "certify_drift": tuple((p.displacement, p.rotation) for p in cert.pushes)}

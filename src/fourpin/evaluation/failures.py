@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from fourpin import provenance
+
 CLASSES = ("strength", "execution", "mixed", "not_held")
 
 
@@ -147,8 +149,6 @@ def diagnose(result: dict[str, Any], force: float = 0.5, draws: int = 4,
 
 
 def _cmd_failures(args: argparse.Namespace) -> int:
-    from fourpin.evaluation.table2 import command_line
-
     path = Path(args.result)
     try:
         result = json.loads(path.read_text())
@@ -156,7 +156,8 @@ def _cmd_failures(args: argparse.Namespace) -> int:
         raise ValueError(f"{path} is not JSON: {e}") from e
     t0 = time.perf_counter()
     res = diagnose(result, args.force, args.draws, not args.no_progress)
-    res.update(result=str(path), wall_s=time.perf_counter() - t0, command=command_line())
+    res.update(result=str(path), wall_s=time.perf_counter() - t0,
+               command=provenance.command_line())
     if args.out:
         Path(args.out).write_text(json.dumps(res, indent=1))
     if args.json:

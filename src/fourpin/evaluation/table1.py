@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from fourpin import provenance
 from fourpin.executors import add_arguments as add_executor_arguments
 from fourpin.executors import check as check_executor
 from fourpin.executors import run_jobs
@@ -170,9 +171,7 @@ def format_table(res: dict[str, Any]) -> str:
 def _cmd(args: argparse.Namespace) -> int:
     res = run(args.trials, args.seed, args.friction, args.workers, progress=True,
               executor=args.executor, address=args.address)
-    from fourpin.evaluation.table2 import command_line
-
-    res["command"] = command_line()
+    res["command"] = provenance.command_line()
     if args.out:
         Path(args.out).write_text(json.dumps(res, indent=1))
     print(json.dumps(res) if args.json else format_table(res))

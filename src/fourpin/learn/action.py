@@ -43,6 +43,7 @@ import numpy as np
 from fourpin import polygon as P
 from fourpin.gripper import GripperParams, GripperSpec, default_spec, pins_from_params
 from fourpin.learn.observation import support_at
+from fourpin.planar import wrap_angle
 
 ACTION_NAMES = ("p1", "p2", "r", "x", "y", "theta")
 
@@ -98,7 +99,7 @@ class ActionMap:
         outside [-1, 1] mean that the actor cannot output that grasp.
         """
         p1, p2, r, gx, gy, gt = (float(v) for v in physical)
-        th, alt = _wrap(gt), _wrap(gt + np.pi)
+        th, alt = float(wrap_angle(gt)), float(wrap_angle(gt + np.pi))
         if abs(alt - near * self.rotation) < abs(th - near * self.rotation):
             th, p1, p2 = alt, p2, p1
         h = support_at(support, th + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
@@ -117,7 +118,7 @@ def object_in_grasp(view_pose: np.ndarray, grasp_in_view: np.ndarray) -> np.ndar
     x0, y0, g0 = np.asarray(view_pose, dtype=float)
     gx, gy, gt = np.asarray(grasp_in_view, dtype=float)
     xy = P.inverse_transform_points(np.array([x0, y0]), gx, gy, gt)
-    return np.array([xy[0], xy[1], _wrap(g0 - gt)])
+    return np.array([xy[0], xy[1], wrap_angle(g0 - gt)])
 
 
 @dataclass(frozen=True)
@@ -212,11 +213,6 @@ def execute_physical(rig: Any, scorer: Any, poly: np.ndarray, physical: np.ndarr
     gaps = np.where(np.asarray(closed.contacts), 0.0, distances)
     return Outcome(-float(gaps.sum()), False, 0.0, False, params, closed.pose,
                    bool(all(closed.contacts)))
-
-
-def _wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi) rad."""
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
 class Execution:

@@ -63,7 +63,7 @@ def _train_policy(args: argparse.Namespace) -> int:
     from fourpin.learn.train import plot_curve, train
 
     cfg = load_config(args.config)
-    model = train(cfg, args.episodes)
+    model = train(cfg, args.episodes, allow_untrusted=args.allow_untrusted)
     out = resolve(cfg["ppo"]["out"])
     write_sidecar(out, cfg)
     run_dir = resolve(cfg["ppo"]["run_dir"])
@@ -147,6 +147,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("train-policy", help="train PPO (resumes from its checkpoint)")
     common(p)
     p.add_argument("--episodes", type=int, help="override ppo.total_episodes")
+    provenance.add_argument(p)   # the checkpoint a run resumes from is unpickled
     p.set_defaults(func=_train_policy)
 
     p = subparsers.add_parser(

@@ -12,7 +12,6 @@ frozen VAE encoder's posterior mean, the paper's observation.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +22,7 @@ from fourpin.gripper import GripperSpec, default_spec
 from fourpin.learn.action import ActionMap, Execution
 from fourpin.learn.observation import compose
 from fourpin.learn.vae import Encoder
+from fourpin.lru import LruCache
 
 
 class Pool:
@@ -47,7 +47,7 @@ class Pool:
         self.object_ids, self.view_poses = object_ids, view_poses
         self.polygons = polygons
         self.max_scorers = int(max_scorers)
-        self._scorers: OrderedDict[int, Any] = OrderedDict()
+        self._scorers: LruCache[int, Any] = LruCache(self.max_scorers)
 
     def __len__(self) -> int:
         return len(self.object_ids)
@@ -76,16 +76,9 @@ class Pool:
     def scorer(self, object_id: int) -> Any:
         """The object's ``GraspScorer``: built on first use, kept in an LRU of
         ``max_scorers`` (each holds ~9 MB of envelope tables)."""
-        s = self._scorers.get(object_id)
-        if s is None:
-            from fourpin.gqs import GraspScorer
+        from fourpin.gqs import GraspScorer
 
-            s = self._scorers[object_id] = GraspScorer(self.polygons[object_id])
-            if len(self._scorers) > self.max_scorers:
-                self._scorers.popitem(last=False)
-        else:
-            self._scorers.move_to_end(object_id)
-        return s
+        return self._scorers.get(object_id, lambda: GraspScorer(self.polygons[object_id]))
 
 
 class GraspEnv(gym.Env):

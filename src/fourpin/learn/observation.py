@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from fourpin.planar import wrap_angle
 from fourpin.vision.camera import CameraModel, colours_rgb
 
 SUPPORT_ANGLES = 72  # 5 degree steps over the full turn
@@ -101,7 +102,7 @@ class Observer:
             side = min(int(round(self.crop / cam.metres_per_pixel)), img.shape[1])
         out = []
         for turn in turns:
-            theta = float((theta0 + turn + np.pi) % (2 * np.pi) - np.pi)
+            theta = float(wrap_angle(theta0 + turn))
             m = cv2.getRotationMatrix2D((u, v), np.degrees(theta), 1.0)
             m[:, 2] += np.array([cam.cx, cam.cy]) - np.array([u, v])
             if self.crop is not None:
@@ -139,7 +140,7 @@ class Observer:
                 + s**3 * mo["mu03"])
         if skew < 0:
             theta += np.pi
-        return float(u), float(v), float((theta + np.pi) % (2 * np.pi) - np.pi)
+        return float(u), float(v), float(wrap_angle(theta))
 
 
 def inverse_transform(points: np.ndarray, frame: np.ndarray) -> np.ndarray:
@@ -155,5 +156,5 @@ def compose(frame: np.ndarray, pose: np.ndarray) -> np.ndarray:
     cx, cy, ct = np.asarray(frame, dtype=float)
     x, y, t = np.asarray(pose, dtype=float)
     c, s = np.cos(ct), np.sin(ct)
-    theta = (ct + t + np.pi) % (2 * np.pi) - np.pi
+    theta = wrap_angle(ct + t)
     return np.array([cx + c * x - s * y, cy + s * x + c * y, theta])

@@ -7,6 +7,11 @@ both replaced atomically every ``checkpoint_every`` episodes, TensorBoard logs u
 continues from the checkpoint (Algorithm 1, lines 3-7), so a kill -9 loses at most one
 checkpoint interval. The finished policy is copied to ``ppo.out``.
 
+The checkpoint is a pickle, so a run resumes only from one it wrote itself:
+``checkpoint.sha256`` lists the SHA-256 of the new checkpoint, and of the one it
+replaces, before the replacement (a kill in between leaves either, both trusted); any
+other file is refused unless ``allow_untrusted``.
+
 With ``ppo.validation`` (:mod:`fourpin.learn.validation`) every checkpoint is also scored
 on validation views (``validation.csv``: episodes, success) and the best one so far is
 kept as ``best.zip`` / ``best.json`` (atomically); the start of a fresh run is scored too.
@@ -16,6 +21,7 @@ kept as ``best.zip`` / ``best.json`` (atomically); the start of a fresh run is s
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import shutil
@@ -32,6 +38,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from tqdm import tqdm
 
 from fourpin.learn.dataset import resolve
+from fourpin.provenance import file_sha256, read_trusted
 
 CSV_FIELDS = ("episodes", "mean_reward", "form_closure_rate", "collision_rate", "wall_s")
 
@@ -75,9 +82,13 @@ def make_vec_env(cfg: dict[str, Any]) -> VecEnv:
 
 def _atomic_save(model: PPO, run_dir: Path) -> None:
     """Write checkpoint.zip then checkpoint.json, each via a temporary file + os.replace."""
-    tmp = run_dir / "checkpoint.tmp.zip"
+    tmp, ckpt = run_dir / "checkpoint.tmp.zip", run_dir / "checkpoint.zip"
     model.save(tmp)
-    os.replace(tmp, run_dir / "checkpoint.zip")
+    trusted = [file_sha256(tmp), *([file_sha256(ckpt)] if ckpt.is_file() else [])]
+    tmp_sha = run_dir / "checkpoint.tmp.sha256"
+    tmp_sha.write_text("\n".join(trusted) + "\n")
+    os.replace(tmp_sha, ckpt.with_suffix(".sha256"))
+    os.replace(tmp, ckpt)
     meta = {"episodes": int(model.num_timesteps), "time": time.time()}
     tmp_json = run_dir / "checkpoint.tmp.json"
     tmp_json.write_text(json.dumps(meta))
@@ -203,11 +214,23 @@ def build_model(cfg: dict[str, Any], env: VecEnv, run_dir: Path) -> PPO:
                verbose=0)
 
 
+def _trusted_checkpoint(ckpt: Path, allow_untrusted: bool) -> bytes:
+    """The bytes of the run's checkpoint once its SHA-256 is one the run recorded
+    (``checkpoint.sha256``); UntrustedFileError otherwise, unless ``allow_untrusted``."""
+    record = ckpt.with_suffix(".sha256")
+    known = record.read_text().split() if record.is_file() else []
+    actual = file_sha256(ckpt)
+    recorded = actual if actual in known else (known[0] if known else None)
+    return read_trusted(ckpt, recorded, record, allow_untrusted)
+
+
 def train(cfg: dict[str, Any], total_episodes: int | None = None,
-          progress: bool = True) -> PPO:
+          progress: bool = True, allow_untrusted: bool = False) -> PPO:
     """Train (or continue training) the policy up to ``total_episodes`` (default from config).
 
-    Returns the model; also writes the final checkpoint and copies it to ``ppo.out``.
+    Returns the model; also writes the final checkpoint and copies it to ``ppo.out``. A
+    checkpoint this run did not write is refused (UntrustedFileError) unless
+    ``allow_untrusted`` (module docstring).
     """
     p = cfg["ppo"]
     total = int(total_episodes if total_episodes is not None else p["total_episodes"])
@@ -217,7 +240,8 @@ def train(cfg: dict[str, Any], total_episodes: int | None = None,
     env = make_vec_env(cfg)
     ckpt = run_dir / "checkpoint.zip"
     if ckpt.is_file():  # Algorithm 1, line 4: previous weights and episode count
-        model = PPO.load(ckpt, env=env, device="cpu", tensorboard_log=str(run_dir / "tb"))
+        model = PPO.load(io.BytesIO(_trusted_checkpoint(ckpt, allow_untrusted)), env=env,
+                         device="cpu", tensorboard_log=str(run_dir / "tb"))
         model._last_obs = None  # force a reset on the new envs
         _truncate_progress(run_dir / "progress.csv", int(model.num_timesteps))
     else:

@@ -26,6 +26,7 @@ import pybullet as pb
 from fourpin import config
 from fourpin import polygon as P
 from fourpin.frames import FLIP_X, rot_z, translation
+from fourpin.lru import LruCache
 from fourpin.sim.objects import ObjectFactory, SimObject, set_frame_pose
 from fourpin.sim.pybullet_world import World
 from fourpin.vision.camera import CameraModel
@@ -118,8 +119,11 @@ class TopViewRenderer:
         self.world.add_table()
         self.size = size
         self.objects = ObjectFactory(self.world)
-        self._cache: dict[bytes, SimObject] = {}
+        if int(cache_size) < 1:
+            raise ValueError(f"cache_size must be >= 1, got {cache_size}")
         self.cache_size = int(cache_size)
+        self._cache: LruCache[bytes, SimObject] = LruCache(self.cache_size,
+                                                           on_evict=self.objects.remove)
         cx, cy = self.world.cfg["table"]["centre_xy"]
         h = self.objects.height
         d = self.camera.model.view_distance
@@ -127,13 +131,8 @@ class TopViewRenderer:
 
     def _object(self, poly: np.ndarray) -> SimObject:
         key = np.ascontiguousarray(poly, float).tobytes()
-        obj = self._cache.pop(key, None)
-        if obj is None:
-            obj = self.objects.spawn(P.as_polygon(poly, check_span=False), (0.0, 0.0, 0.0))
-            if len(self._cache) >= self.cache_size:
-                self.objects.remove(self._cache.pop(next(iter(self._cache))))
-        self._cache[key] = obj  # most recently used last
-        return obj
+        return self._cache.get(key, lambda: self.objects.spawn(
+            P.as_polygon(poly, check_span=False), (0.0, 0.0, 0.0)))
 
     def __call__(self, poly: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """Render the cross-section ``poly`` (object frame, m) at ``pose`` (x, y, gamma) in {G}."""

@@ -6,12 +6,16 @@ steps the physics in real time (sim_node) hands each sample of the cell's state 
 robot's joint positions and the object's pose) to :class:`CameraProcess`, which draws it
 on another core in a mirror of the cell (:class:`fourpin.sim.cell.GraspCell`: the same
 table, robot and object, never stepped) and hands the image back when it is done. The
-image is the one the cell's own :meth:`GraspCell.camera_image` gives for that state.
+image is the one the cell's own :meth:`GraspCell.camera_image` gives for that state. The
+worker runs at a lower scheduling priority (``NICE``): on a machine with fewer free cores
+than processes, a frame comes later instead of the physics running slower (measured on 2
+cores: the graph's trial 1.33x the in-process one instead of 1.47x).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import traceback
 from typing import Any
 
@@ -20,11 +24,17 @@ import pybullet as pb
 
 from fourpin.vision.camera import CameraModel
 
+NICE = 10   # the worker's scheduling niceness, above its host's
+
 
 def _serve(conn: Any, camera: CameraModel | None, sim_config: dict[str, Any] | None) -> None:
     """The worker: draw each frame asked for on ``conn`` until told to close."""
     from fourpin.sim.cell import GraspCell
     from fourpin.sim.objects import set_frame_pose
+
+    # a camera is hardware of its own: it draws in the CPU time the host's physics leaves,
+    # so that on a busy machine a frame comes later rather than the world running slower
+    os.nice(NICE)
 
     cell = GraspCell(sim_config=sim_config, camera=camera)
     conn.send(("ready", None))

@@ -39,6 +39,7 @@ from fourpin.sim import ur5e
 from fourpin.sim.camera import InHandCamera
 from fourpin.sim.disturbance import DisturbanceRig
 from fourpin.sim.objects import (
+    VISUAL_SLAB,
     ObjectFactory,
     SimObject,
     frame_pose,
@@ -129,6 +130,15 @@ class GraspCell:
         if self.object is not None:
             self.objects.remove(self.object)
             self.object = None
+
+    def prepare_object(self, polygon: np.ndarray) -> np.ndarray:
+        """Check ``polygon`` (ValueError) and write the files that :meth:`spawn_object`
+        loads; the polygon as spawn_object takes it. No PyBullet call, so it may run beside
+        the physics: a first 512-vertex polygon spends ~0.1 s here, its spawn then ~0.02 s."""
+        poly = P.as_polygon(polygon)
+        for height in (self.objects.height, VISUAL_SLAB):
+            self.objects.obj_file(poly, height)
+        return poly
 
     def spawn_object(self, polygon: np.ndarray | str,
                      pose: tuple[float, float, float] | None = None,

@@ -42,7 +42,7 @@ import pybullet as pb
 from fourpin import config
 from fourpin import polygon as P
 from fourpin.closure import pins_form_closure
-from fourpin.forces import Certification, random_push
+from fourpin.forces import Certification, held_within, random_push
 from fourpin.frames import FLIP_X, rot_z, translation
 from fourpin.gripper import GripperParams, default_spec, pins_from_params
 from fourpin.planar import deviation
@@ -288,7 +288,7 @@ class DisturbanceRig:
                    every=self.world.steps_for(0.01), watch=watch)
         self.world.step(self.world.steps_for(float(d["settle_time"])))
         dp, dg = deviation(self.relative_pose(obj), ref)
-        held = bool(dp < float(d["threshold_position"]) and dg < float(d["threshold_angle"]))
+        held = held_within(dp, dg, d)
         reached = GripperParams(params.p1, params.p2, self.q(), params.r)
         cert = self.certifier().certify(poly, reached, self.relative_pose(obj), rng)
         return TrialResult(held, (float(push.force[0]), float(push.force[1])), contacts, dp,

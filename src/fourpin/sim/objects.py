@@ -15,14 +15,27 @@ then sees the cross-section itself, as the paper's top-view images and
 ``fourpin.vision.contour`` assume, instead of a silhouette widened by the perspective view
 of the side walls inside notches. Mass = density * area * height
 (``config/objects.yaml``). SI units.
+
+A part from a mesh (``fourpin.parts.Part``, :meth:`ObjectFactory.spawn_part`) is its own
+3D mesh in the same object frame (origin on its top face, z down; the part rests on the
+table at z = height): the visual is the mesh itself, the collision geometry a convex
+decomposition of it, one ``o`` group per convex piece: the mesh's own bodies where each is
+convex (a box, pybullet_data's random_urdfs), else coacd where it is installed, else
+PyBullet's VHACD (``pybullet.vhacd``). Both OBJ files are cached on disk
+(:func:`part_files`, under ``$FOURPIN_CACHE_DIR`` or ``~/.cache/fourpin``, keyed by the
+mesh's SHA-256). Mass = density (config/objects.yaml, as for extrusions) x the mesh's
+volume; the inertia is the mesh's (its convex hull's for a union of several bodies).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet as pb
@@ -34,6 +47,9 @@ from fourpin.planar import uniform_pose
 from fourpin.sim.pybullet_world import World, pose_to_pb
 
 VISUAL_SLAB = 0.001  # m, thickness of the drawn top face
+# VHACD's settings for a part's collision pieces (pybullet.vhacd's defaults, named as part
+# of the cache key; the duck and bunny decompose in ~0.3-0.6 s on this CPU).
+VHACD = {"resolution": 100000, "concavity": 0.0025, "maxNumVerticesPerCH": 64}
 
 
 @dataclass(frozen=True)
@@ -45,6 +61,7 @@ class SimObject:
     height: float
     mass: float
     com: np.ndarray  # centre of mass in the object frame (3,), m
+    part: Any = None  # the fourpin.parts.Part of a mesh part, None for an extrusion
 
     def com_offset(self) -> np.ndarray:
         """T_{object frame, CoM frame} (4, 4): the CoM frame has the object frame's axes."""
@@ -84,15 +101,39 @@ class ObjectFactory:
         c2 = P.centroid(poly)
         com = np.array([c2[0], c2[1], h / 2])
         mass = self.density * P.area(poly) * h
+        obj = self._create(path, top, com, mass, _prism_inertia(poly, h, mass), friction,
+                           lambda body: SimObject(body, poly, h, mass, com))
+        self.place(obj, pose_world)
+        return obj
+
+    def spawn_part(self, part: Any, pose_world: tuple[float, float, float],
+                   friction: float | None = None) -> SimObject:
+        """Create a mesh part (``fourpin.parts.Part``) resting on the table at planar world
+        pose (x, y, theta), as :meth:`spawn` places a prism (module docstring)."""
+        visual, collision = part_files(part)
+        com = np.asarray(part.center_mass, float)
+        mass = self.density * float(part.volume)
+        obj = self._create(collision, visual, com, mass, _mesh_inertia(part.mesh, mass),
+                           friction, lambda body: SimObject(
+                               body, np.asarray(part.polygon, float), float(part.height),
+                               mass, com, part))
+        self.place(obj, pose_world)
+        return obj
+
+    def _create(self, collision: Path, visual: Path, com: np.ndarray, mass: float,
+                inertia: np.ndarray, friction: float | None,
+                make: Callable[[int], SimObject]) -> SimObject:
+        """The body of meshes ``collision`` and ``visual`` (frame at the top face, ``com``
+        in it), its mass, inertia and friction (default ``friction.object``), as
+        ``make(body)``; not yet placed."""
         c = self.world.client
-        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(path),
+        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(collision),
                                       collisionFramePosition=(-com).tolist(),
                                       physicsClientId=c)
-        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(top), rgbaColor=self.color,
+        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(visual), rgbaColor=self.color,
                                    visualFramePosition=(-com).tolist(), physicsClientId=c)
         body = pb.createMultiBody(mass, col, vis, [0, 0, 1], physicsClientId=c)
-        obj = SimObject(body, poly, h, mass, com)
-        pb.changeDynamics(body, -1, localInertiaDiagonal=_prism_inertia(poly, h, mass).tolist(),
+        pb.changeDynamics(body, -1, localInertiaDiagonal=np.asarray(inertia).tolist(),
                           collisionMargin=float(self.world.cfg["physics"]["collision_margin"]),
                           physicsClientId=c)
         mu = float(self.world.cfg["friction"]["object"]) if friction is None else friction
@@ -103,8 +144,7 @@ class ObjectFactory:
         # object has no static friction to anchor
         if mu > 10 * float(self.world.cfg["friction"]["near_zero"]):
             pb.changeDynamics(body, -1, frictionAnchor=1, physicsClientId=c)
-        self.place(obj, pose_world)
-        return obj
+        return make(body)
 
     def place(self, obj: SimObject, pose_world: tuple[float, float, float]) -> None:
         """Set the object standing on the table at planar pose (x, y, theta), at rest."""
@@ -121,6 +161,88 @@ class ObjectFactory:
     def close(self) -> None:
         """Delete the cached OBJ files."""
         self._tmp.cleanup()
+
+
+def cache_dir() -> Path:
+    """Where parts' OBJ files are cached: ``$FOURPIN_CACHE_DIR/parts`` or
+    ``~/.cache/fourpin/parts``."""
+    root = os.environ.get("FOURPIN_CACHE_DIR") or Path.home() / ".cache" / "fourpin"
+    return Path(root) / "parts"
+
+
+def part_files(part: Any, root: Path | None = None) -> tuple[Path, Path]:
+    """(visual OBJ, collision OBJ) of a mesh part in its object frame, written once.
+
+    Keyed by the SHA-256 of the mesh's vertices and faces and of the decomposition's
+    settings; written to a temporary name and renamed, so a cache read is whole.
+    """
+    m = part.mesh
+    h = hashlib.sha256(np.ascontiguousarray(m.vertices, np.float64).tobytes())
+    h.update(np.ascontiguousarray(m.faces, np.int64).tobytes())
+    h.update(repr(sorted(VHACD.items())).encode())
+    folder = (root or cache_dir()) / h.hexdigest()[:24]
+    visual, collision = folder / "visual.obj", folder / "collision.obj"
+    if visual.is_file() and collision.is_file():
+        return visual, collision
+    folder.mkdir(parents=True, exist_ok=True)
+    tag = f".{os.getpid()}.tmp"
+    _write_obj([m], visual.with_suffix(tag))
+    os.replace(visual.with_suffix(tag), visual)
+    bodies = m.split(only_watertight=False)
+    tmp = collision.with_suffix(tag)
+    if all(b.is_convex for b in bodies):
+        _write_obj(bodies, tmp)
+    else:
+        _decompose(visual, tmp)
+    os.replace(tmp, collision)
+    return visual, collision
+
+
+def _write_obj(meshes: list[Any], path: Path) -> None:
+    """Wavefront OBJ with one ``o`` group per mesh (vertices in metres)."""
+    lines, base = ["# fourpin part: one object group per convex piece"], 1
+    for k, m in enumerate(meshes):
+        lines.append(f"o piece_{k}")
+        lines += [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in np.asarray(m.vertices)]
+        lines += [f"f {a} {b} {c}" for a, b, c in np.asarray(m.faces) + base]
+        base += len(m.vertices)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _decompose(visual: Path, out: Path) -> None:
+    """Convex pieces of the mesh in ``visual`` to ``out`` (OBJ): coacd, else VHACD."""
+    try:
+        import coacd
+    except ImportError:
+        coacd = None
+    if coacd is not None:
+        import trimesh
+        m = trimesh.load(str(visual), force="mesh", process=False)
+        pieces = coacd.run_coacd(coacd.Mesh(m.vertices, m.faces))
+        _write_obj([trimesh.Trimesh(v, f) for v, f in pieces], out)
+        return
+    log = out.with_suffix(".log")
+    saved = os.dup(1)                       # VHACD prints its progress on the C stdout
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            pb.vhacd(str(visual), str(out), str(log), **VHACD)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    log.unlink(missing_ok=True)
+    if not out.is_file() or out.stat().st_size == 0:
+        raise ValueError(f"VHACD made no convex pieces of {visual}")
+
+
+def _mesh_inertia(m: Any, mass: float) -> np.ndarray:
+    """Diagonal inertia (3,) kg m^2 about the CoM, object-frame axes, of a uniform solid.
+
+    The mesh's own for one body, its convex hull's for a union of several (overlaps make
+    the sum wrong); the products of inertia are dropped, as for prisms.
+    """
+    solid = m if len(m.split(only_watertight=False)) <= 1 else m.convex_hull
+    return np.diag(solid.moment_inertia) * (mass / float(solid.volume))
 
 
 def standing_pose(obj: SimObject, pose_world: tuple[float, float, float]) -> np.ndarray:

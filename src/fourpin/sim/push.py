@@ -38,7 +38,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pybullet as pb
 
-from fourpin.forces import NO_PUSH, Push, PushOutcome, random_push
+from fourpin.forces import NO_PUSH, Push, PushOutcome, held_within, random_push
 from fourpin.planar import deviation
 from fourpin.sim.objects import SimObject
 from fourpin.sim.pybullet_world import World
@@ -125,8 +125,7 @@ def certify_pushes(world: World, obj: SimObject, pose: Callable[[], Any],
                       pb.getBasePositionAndOrientation(obj.body,
                                                        physicsClientId=world.client)[0][2],
                       float(c["support_frequency"]))
-    limit = (float(d["threshold_position"]), float(d["threshold_angle"]))
-    lost = 10 * limit[0]                          # gone: the rest of the push changes nothing
+    lost = 10 * float(d["threshold_position"])    # gone: the rest of the push changes nothing
     out: list[PushOutcome] = []
     for max_offset in (0.0, float(c["max_offset"])):
         push = random_push(rng, (float(c["force"]),) * 2, max_offset)
@@ -136,7 +135,7 @@ def certify_pushes(world: World, obj: SimObject, pose: Callable[[], Any],
         apply_push(world, obj.body, NO_PUSH, world.steps_for(float(d["settle_time"])), step,
                    support)
         dp, dg = deviation(pose(), ref)
-        held = dp < limit[0] and dg < limit[1]
+        held = held_within(dp, dg, d)
         out.append(PushOutcome((float(push.force[0]), float(push.force[1])),
                                (float(push.offset[0]), float(push.offset[1])), dp, dg,
                                bool(held)))

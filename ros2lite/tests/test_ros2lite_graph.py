@@ -23,7 +23,9 @@ from ros2lite_procs import TIMEOUT, ros2, start_ready, stop
 pytest.importorskip("rclpy")
 pytest.importorskip("fourpin_msgs", reason="fourpin_msgs not built: run `make setup; . ./env.sh`")
 
-ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.graph  # a real helper node and ros2lite processes
+
+REPO = Path(__file__).resolve().parents[2]  # the fourpin checkout: fourpin_msgs, tools/ros2
 HELPER = Path(__file__).with_name("ros2lite_helper_node.py")
 
 
@@ -159,7 +161,7 @@ def test_interface_show_prints_the_definition(env: dict[str, str]) -> None:
     """``interface show`` prints the .srv file, message fields expanded beneath."""
     result = ros2(env, "interface", "show", "fourpin_msgs/srv/EvaluateGrasp")
     assert result.returncode == 0, result.stderr
-    source = (ROOT / "fourpin_msgs/srv/EvaluateGrasp.srv").read_text().splitlines()
+    source = (REPO / "fourpin_msgs/srv/EvaluateGrasp.srv").read_text().splitlines()
     shown = result.stdout.splitlines()
     assert [line for line in shown if not line.startswith("\t")] == source
     assert "\tPoint32[] points" in shown and "\t\tfloat32 x" in shown
@@ -167,7 +169,7 @@ def test_interface_show_prints_the_definition(env: dict[str, str]) -> None:
 
 def test_launcher_runs_ros2lite(env: dict[str, str]) -> None:
     """tools/ros2 (what bootstrap installs as .venv/bin/ros2) runs this command."""
-    result = subprocess.run([str(ROOT / "tools/ros2"), "topic", "echo", "--help"], env=env,
+    result = subprocess.run([str(REPO / "tools/ros2"), "topic", "echo", "--help"], env=env,
                             capture_output=True, text=True, timeout=TIMEOUT, check=False)
     assert result.returncode == 0, result.stderr
     assert "usage: ros2 topic echo" in result.stdout and "--once" in result.stdout

@@ -111,7 +111,10 @@ def send_goal(args: argparse.Namespace) -> int:
                 print("Goal was rejected.")
                 return 0
             result = handle.get_result_async()   # before the line a Ctrl-C may follow
-            print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n", flush=True)
+            # one write, blank line included: with an unbuffered stdout (PYTHONUNBUFFERED)
+            # print's separate end write could be cut off by a Ctrl-C that follows the line
+            print(f"Goal accepted with ID: {bytes(handle.goal_id.uuid).hex()}\n\n", end="",
+                  flush=True)
             response = _spin(node, result, "getting result")
         except KeyboardInterrupt:
             if handle is None or not handle.accepted:

@@ -32,6 +32,8 @@ from ros2lite_procs import TIMEOUT, ros2, start_ready, stop  # noqa: E402
 
 from ros2lite.testing import bag_metadata, read_bag  # noqa: E402
 
+pytestmark = pytest.mark.graph  # real publisher and recorder processes
+
 HELPER = Path(__file__).with_name("ros2lite_helper_node.py")
 CHATTER = "/ros2lite_test/chatter"
 # A best-effort sensor_msgs/Image stream ("img N", 2x3 mono8 pixels of value N % 256) and

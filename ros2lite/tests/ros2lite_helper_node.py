@@ -17,6 +17,8 @@ It is not a product node.
 import time
 
 import rclpy
+from fourpin_msgs.action import ExecuteGrasp
+from fourpin_msgs.srv import EvaluateGrasp
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
@@ -27,9 +29,6 @@ from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-
-from fourpin_msgs.action import ExecuteGrasp
-from fourpin_msgs.srv import EvaluateGrasp
 
 PARAMETERS = {
     "flag": True,
