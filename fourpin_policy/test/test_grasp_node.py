@@ -189,3 +189,27 @@ def test_results_table_lists_every_trial():
 
 if __name__ == '__main__':
     sys.exit(pytest.main([__file__, '-v']))
+
+
+def test_a_tampered_policy_file_is_refused_and_the_node_keeps_serving(tmp_path):
+    """
+    grasp_node given a policy file whose bytes are not the ones its sidecar records.
+
+    The policy (a pickle) is refused before it is unpickled: a policy trial answers success
+    false naming the file, its SHA-256 and ``allow_untrusted_policy``; the node serves on.
+    """
+    from fourpin.learn.dataset import resolve
+
+    shipped = resolve(config.load('learn')['ppo']['out'])
+    policy = tmp_path / 'policy.zip'
+    policy.write_bytes(shipped.read_bytes() + b'\0')         # one byte more: other SHA-256
+    policy.with_suffix('.json').write_text(shipped.with_suffix('.json').read_text())
+    with ClientGraph.private(tmp_path, (DOMAIN + 7) % 232, 'test_tampered_policy') as g:
+        g.procs.start('fourpin_policy', 'grasp_node',
+                      ['-p', 'method:=policy', '-p', f'policy_path:={policy}'])
+        for _ in range(2):                                   # refused every time, still up
+            res = g.call(ExecuteGrasp, '/fourpin/execute_grasp',
+                         ExecuteGrasp.Request(method='policy'), timeout=120.0)
+            assert not res.success
+            assert str(policy) in res.message and 'SHA-256' in res.message, res.message
+            g.procs.check()
