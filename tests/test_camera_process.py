@@ -23,7 +23,8 @@ def worker():
 
 
 def test_frames_match_the_cells_own_camera(worker: CameraProcess) -> None:
-    """The same state drawn in the worker and by the cell: the same pixels, object or not."""
+    """The same state drawn in the worker and by the cell: the same pixels and depths,
+    object or not."""
     cell = GraspCell()
     try:
         cell.set_arm_targets(cell.arm_joints() + np.array([0.05, -0.1, 0.1, 0.0, 0.05, 0.2]))
@@ -33,9 +34,12 @@ def test_frames_match_the_cells_own_camera(worker: CameraProcess) -> None:
         worker.set_object(cell.object.polygon)
         cell.step(50)
         state = cell.joint_state().positions
-        mine = cell.camera_image()
-        theirs = worker.render(state, frame_pose(cell.world, cell.object))
+        mine, mine_depth = cell.camera_rgbd()
+        worker.submit(state, frame_pose(cell.world, cell.object), "frame 1")
+        tag, theirs, depth = worker.poll(30.0)
+        assert tag == "frame 1"
         assert theirs.shape == mine.shape and np.array_equal(theirs, mine)
+        assert np.array_equal(depth, mine_depth)        # the depth image as well
         worker.set_object(None)
         empty = worker.render(state, None)
         assert not np.array_equal(empty, mine)          # the object is gone from the view

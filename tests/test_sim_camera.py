@@ -92,3 +92,33 @@ def test_supersampled_edges_read_the_outline_as_the_reference_rasteriser():
 def test_supersample_must_be_positive():
     with pytest.raises(ValueError, match="supersample"):
         TopViewRenderer(CameraModel.from_config(), supersample=0)
+
+
+def test_the_depth_image_is_the_distance_to_the_object_top_and_the_table():
+    """The registered depth image: per pixel the z along the optical axis of the surface
+    seen, m; the object's top face under the image centre, the table in a corner."""
+    from fourpin.sim.cell import GraspCell
+    from fourpin.sim.objects import frame_pose
+
+    cell = GraspCell()
+    try:
+        t_wc = cell.gripper.camera_pose()
+        # the table top is z_W = 0; the object under the optical axis
+        ray = t_wc[:3, 2]
+        ground = t_wc[:3, 3] + ray * (0.0 - t_wc[2, 3]) / ray[2]
+        cell.spawn_object("cube", (ground[0], ground[1], 0.2))
+        rgb, depth = cell.camera_rgbd()
+        assert np.array_equal(rgb, cell.camera_image())        # the same drawing
+        cam = cell.camera_model()
+        assert depth.shape == (cam.height, cam.width) and depth.dtype == np.float32
+
+        def expected(u: float, v: float, z_world: float) -> float:
+            d = t_wc[:3, :3] @ np.linalg.solve(cam.K, [u + 0.5, v + 0.5, 1.0])  # z_cam 1
+            return (z_world - t_wc[2, 3]) / d[2]
+        top = frame_pose(cell.world, cell.object)[2, 3]
+        v, u = cam.height // 2, cam.width // 2
+        assert depth[v, u] == pytest.approx(expected(u, v, top), abs=1e-3)
+        assert depth[2, 2] == pytest.approx(expected(2, 2, 0.0), abs=1e-3)
+        assert depth[2, 2] > depth[v, u]                          # the table is further
+    finally:
+        cell.close()

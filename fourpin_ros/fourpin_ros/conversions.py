@@ -33,6 +33,7 @@ from fourpin.sequence import Trial
 from fourpin_msgs.msg import Grasp, GraspResult
 
 RGB8 = 'rgb8'
+DEPTH = '32FC1'   # REP 118: depth images in metres, float32
 NS = 1_000_000_000
 CLOCK_MISMATCH = 600.0  # s: stamps this far from a node's clock mean another time base
 UNPLANNED = ('vision', 'no_grasp')  # the failed stages of a trial that planned no grasp
@@ -93,6 +94,37 @@ def msg_to_image(msg: Image) -> np.ndarray:
                          f'{msg.height} rows x {msg.step} bytes')
     flat = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
     return flat[:, :3 * msg.width].reshape(msg.height, msg.width, 3)
+
+
+def depth_to_msg(depth: np.ndarray, stamp: Time | None = None, frame_id: str = '') -> Image:
+    """Wrap an ``(H, W)`` depth image (m) as a 32FC1 ``sensor_msgs/Image`` (REP 118)."""
+    depth = np.ascontiguousarray(depth, dtype='<f4')
+    if depth.ndim != 2:
+        raise ValueError(f'expected an (H, W) depth image, got shape {depth.shape}')
+    msg = Image()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(depth.shape[0]), int(depth.shape[1])
+    msg.encoding, msg.is_bigendian, msg.step = DEPTH, 0, 4 * msg.width
+    buf = array.array('B')
+    buf.frombytes(memoryview(depth).cast('B'))
+    msg.data = buf
+    return msg
+
+
+def msg_to_depth(msg: Image) -> np.ndarray:
+    """View a 32FC1 ``sensor_msgs/Image`` as an ``(H, W) float32`` array of metres (no copy).
+
+    Raises ValueError for another encoding or a buffer that does not match its size.
+    """
+    if msg.encoding != DEPTH:
+        raise ValueError(f"expected encoding '{DEPTH}', got '{msg.encoding}'")
+    if msg.step != 4 * msg.width or len(msg.data) != msg.step * msg.height:
+        raise ValueError(f'depth buffer of {len(msg.data)} bytes does not match '
+                         f'{msg.height} rows x {msg.step} bytes')
+    order = '>' if msg.is_bigendian else '<'
+    return np.frombuffer(msg.data, dtype=f'{order}f4').reshape(msg.height, msg.width)
 
 
 def camera_info_msg(k: np.ndarray, width: int, height: int, stamp: Time | None = None,

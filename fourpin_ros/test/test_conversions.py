@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 from fourpin_ros.conversions import (
     camera_info_msg,
+    depth_to_msg,
     goal_to_trial,
     grasp_to_msg,
     image_to_msg,
+    msg_to_depth,
     msg_to_grasp,
     msg_to_image,
     msg_to_polygon,
@@ -189,3 +191,17 @@ def test_goal_to_trial_reads_the_seeds_and_checks_them():
                            ({'object_index': -1}, 'object_index'), ({'trial': -1}, 'trial')):
         with pytest.raises(ValueError, match=reason):
             goal_to_trial(ExecuteGrasp.Goal(**fields))
+
+
+def test_depth_images_round_trip_as_32fc1_through_serialisation():
+    """A depth image (m, inf where nothing is seen) survives 32FC1 and a serialisation."""
+    depth = np.random.default_rng(3).uniform(0.05, 0.9, (4, 6)).astype(np.float32)
+    depth[0, 0] = np.inf
+    msg = depth_to_msg(depth, frame_id='camera_optical_frame')
+    assert (msg.encoding, msg.step, msg.height, msg.width) == ('32FC1', 24, 4, 6)
+    back = msg_to_depth(deserialize_message(serialize_message(msg), Image))
+    assert back.dtype == np.float32 and np.array_equal(back, depth)
+    with pytest.raises(ValueError, match='32FC1'):
+        msg_to_depth(image_to_msg(np.zeros((4, 6, 3), np.uint8)))
+    with pytest.raises(ValueError, match='depth image'):
+        depth_to_msg(np.zeros((4, 6, 1)))

@@ -6,6 +6,8 @@ It behaves as the UR driver of a real UR5e beside a camera and the gripper. Publ
 of ``camera_width`` x ``camera_height`` px and ``camera_fov``, drawn in a process of its
 own (:class:`fourpin.sim.camera_process.CameraProcess`) from a sample of the scene and
 stamped with the sample's time; re-drawn only when the joints or the object moved),
+``/camera/depth/image_raw`` + ``/camera/depth/camera_info`` (32FC1, m, registered to the
+colour image as an RGB-D driver gives it; published while someone subscribes),
 ``/joint_states`` (the six UR5e joints, then the gripper's),
 ``/speed_scaling_state_broadcaster/speed_scaling`` (std_msgs/Float64, the fraction 0..1 of
 the ``speed_scaling`` parameter, the UR's speed slider) and ``/clock``. The robot model
@@ -76,6 +78,7 @@ from builtin_interfaces.msg import Time
 from fourpin_ros.conversions import (
     NS,
     camera_info_msg,
+    depth_to_msg,
     image_to_msg,
     msg_to_polygon,
     polygon_key,
@@ -191,7 +194,7 @@ class SimNode(Node):
         self._frames = self.cell.cfg['frames']
         self._model = RobotModel.load()
         self._behind_warned = False
-        self._frame: tuple[np.ndarray, Image] | None = None
+        self._frame: tuple[np.ndarray, Image, Image] | None = None  # scene, colour, depth
         self._clocked: float | None = None    # the simulated time last on /clock
         self._tf_stamp: Time | None = None
         self._disturbance: _Disturbance | None = None
@@ -205,6 +208,11 @@ class SimNode(Node):
                                                 qos_profile_sensor_data)
         self._info_pub = self.create_publisher(CameraInfo, 'camera/camera_info',
                                                qos_profile_sensor_data)
+        # as an RGB-D driver: the depth registered to the colour image, its own camera_info
+        self._depth_pub = self.create_publisher(Image, 'camera/depth/image_raw',
+                                                qos_profile_sensor_data)
+        self._depth_info_pub = self.create_publisher(CameraInfo, 'camera/depth/camera_info',
+                                                     qos_profile_sensor_data)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._speed_pub = self.create_publisher(
             Float64, 'speed_scaling_state_broadcaster/speed_scaling', 10)
@@ -388,18 +396,25 @@ class SimNode(Node):
         return np.concatenate(parts)
 
     def _publish_image(self, stamp: Time) -> None:
-        msg = self._frame[1]
-        msg.header.stamp = stamp
-        self._image_pub.publish(msg)
+        """Publish the frame (colour, and depth while someone listens) stamped ``stamp``."""
+        _, rgb, depth = self._frame
+        pairs = [(self._image_pub, rgb, self._info_pub)]
+        if self._depth_pub.get_subscription_count():
+            pairs.append((self._depth_pub, depth, self._depth_info_pub))
         self._info.header.stamp = stamp
-        self._info_pub.publish(self._info)
+        for pub, msg, info_pub in pairs:
+            msg.header.stamp = stamp
+            pub.publish(msg)
+            info_pub.publish(self._info)
 
     def _collect_image(self) -> None:
         """Publish a frame the camera process has drawn, stamped when its scene was sampled."""
         done = self._camera.poll() if self._camera is not None else None
         if done is not None:
-            (scene, stamp), rgb = done
-            self._frame = (scene, image_to_msg(rgb, frame_id=self._frames['camera']))
+            (scene, stamp), rgb, depth = done
+            frame = self._frames['camera']
+            self._frame = (scene, image_to_msg(rgb, frame_id=frame),
+                           depth_to_msg(depth, frame_id=frame))
             self._publish_image(stamp)
 
     def _publish_camera(self) -> None:

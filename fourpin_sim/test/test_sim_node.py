@@ -15,6 +15,7 @@ import rclpy
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Duration
 from fourpin_ros.conversions import (
+    msg_to_depth,
     msg_to_image,
     msg_to_polygon,
     polygon_to_msg,
@@ -146,6 +147,25 @@ def test_camera_image_shape_and_rate(graph):
     assert rgb.shape == (cam.height, cam.width, 3)
     assert graph.images[-1].encoding == 'rgb8'
     assert graph.infos and np.allclose(np.reshape(graph.infos[-1].k, (3, 3)), cam.K)
+
+
+def test_a_depth_image_registered_to_the_colour_one(graph):
+    """camera/depth/image_raw: 32FC1 metres of the colour image's size, stamp and frame,
+    with its own camera_info (the same K); the table and object lie below the camera."""
+    depths, infos = [], []
+    graph.node.create_subscription(Image, '/camera/depth/image_raw', depths.append,
+                                   qos_profile_sensor_data)
+    graph.node.create_subscription(CameraInfo, '/camera/depth/camera_info', infos.append,
+                                   qos_profile_sensor_data)
+    assert graph.spin_until(lambda: depths and infos, 30.0), 'no depth images'
+    cam = CameraModel.from_config()
+    msg = depths[-1]
+    depth = msg_to_depth(msg)
+    assert depth.shape == (cam.height, cam.width) and msg.encoding == '32FC1'
+    assert msg.header.frame_id == graph.images[-1].header.frame_id
+    assert np.allclose(np.reshape(infos[-1].k, (3, 3)), cam.K)
+    finite = depth[np.isfinite(depth)]
+    assert finite.size > 0.9 * depth.size and 0.0 < finite.min() < finite.max() < cam.far
 
 
 def test_joint_states_list_arm_then_gripper(graph):

@@ -11,6 +11,10 @@ pixels blend the object and table colours by coverage, as the reference rasteris
 only): the object and table keep exactly the colours of ``config/objects.yaml``, which
 ``fourpin.vision.contour`` segments. Lengths in metres.
 
+:meth:`InHandCamera.render_rgbd` adds the depth image an RGB-D camera gives, registered to
+the colour image (the same K and frame): per pixel the z of the nearest surface in its
+footprint along the optical axis, m (REP 118), ``inf`` where nothing is within ``far``.
+
 :class:`ThirdPersonCamera` films the cell from beside it (``fourpin animate``).
 """
 
@@ -80,6 +84,11 @@ class InHandCamera:
 
         ``size`` renders a smaller square image (e.g. 64 for training) with K scaled to it.
         """
+        return self.render_rgbd(t_w_cam, size)[0]
+
+    def render_rgbd(self, t_w_cam: np.ndarray,
+                    size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(RGB as :meth:`render`, depth (H, W) float32 m: module docstring), one drawing."""
         cam = self.intrinsics(size)
         s = self.supersample
         # the s x finer camera's pixel centres average onto this one's: the same K scaled
@@ -87,15 +96,21 @@ class InHandCamera:
         key = (fine.width, fine.height)
         if key not in self._proj:
             self._proj[key] = projection_matrix(fine)
-        _, _, rgba, _, _ = pb.getCameraImage(
+        _, _, rgba, depth, _ = pb.getCameraImage(
             fine.width, fine.height, viewMatrix=view_matrix(t_w_cam),
             projectionMatrix=self._proj[key], renderer=pb.ER_TINY_RENDERER, shadow=0,
             lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
             flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client)
         rgb = np.asarray(rgba, np.uint8).reshape(fine.height, fine.width, 4)[..., :3]
+        buf = np.asarray(depth, np.float64).reshape(fine.height, fine.width)
+        n, f = fine.near, fine.far
+        with np.errstate(divide="ignore"):   # the far plane: 1 / 0, no surface
+            z = np.where(buf < 1.0, f * n / (f - (f - n) * buf), np.inf)
+        # the nearest surface of each pixel's s x s footprint
+        z = z.reshape(cam.height, s, cam.width, s).min(axis=(1, 3)).astype(np.float32)
         if s > 1:
-            return cv2.resize(rgb, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
-        return rgb.copy()
+            return cv2.resize(rgb, (cam.width, cam.height), interpolation=cv2.INTER_AREA), z
+        return rgb.copy(), z
 
 
 class TopViewRenderer:

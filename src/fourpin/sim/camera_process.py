@@ -57,7 +57,7 @@ def _serve(conn: Any, camera: CameraModel | None, sim_config: dict[str, Any] | N
                     pb.resetJointState(cell.robot, j, float(q), 0.0, physicsClientId=c)
                 if obj is not None and t_wo is not None:
                     set_frame_pose(cell.world, obj, t_wo)
-                conn.send(("image", cell.camera_image()))
+                conn.send(("image", cell.camera_rgbd()))
             except Exception:  # noqa: BLE001 - reported to the host, the worker goes on
                 conn.send(("error", traceback.format_exc()))
     finally:
@@ -110,9 +110,10 @@ class CameraProcess:
                          None if t_wo is None else np.asarray(t_wo, float)))
         self._pending, self._busy = tag, True
 
-    def poll(self, timeout: float = 0.0) -> tuple[Any, np.ndarray] | None:
-        """(tag, image (H, W, 3) uint8 RGB) of the frame drawn, or None while it is not
-        done (waiting up to ``timeout`` s). RuntimeError when the worker failed."""
+    def poll(self, timeout: float = 0.0) -> tuple[Any, np.ndarray, np.ndarray] | None:
+        """(tag, image (H, W, 3) uint8 RGB, its depth (H, W) float32 m) of the frame drawn
+        (:meth:`GraspCell.camera_rgbd`), or None while it is not done (waiting up to
+        ``timeout`` s). RuntimeError when the worker failed."""
         if not self._busy:
             return None
         if not self._conn.poll(timeout):
@@ -123,7 +124,7 @@ class CameraProcess:
         self._busy = False
         if kind == "error":
             raise RuntimeError(f"the camera process failed to draw a frame:\n{payload}")
-        return self._pending, payload
+        return self._pending, *payload
 
     def render(self, positions: np.ndarray, t_wo: np.ndarray | None,
                timeout: float = 30.0) -> np.ndarray:

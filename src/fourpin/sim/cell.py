@@ -183,6 +183,11 @@ class GraspCell:
         """(H, W, 3) uint8 RGB from the in-hand camera (256 px default, ``size`` smaller)."""
         return self.camera.render(self.gripper.camera_pose(), size)
 
+    def camera_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`camera_image`, its registered depth image (H, W) float32 m), one drawing
+        (:meth:`fourpin.sim.camera.InHandCamera.render_rgbd`)."""
+        return self.camera.render_rgbd(self.gripper.camera_pose())
+
     # ------------------------------------------------------------------ commands
     @property
     def speed_scaling(self) -> float:
