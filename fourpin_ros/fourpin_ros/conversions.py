@@ -67,16 +67,21 @@ def image_to_msg(rgb: np.ndarray, stamp: Time | None = None, frame_id: str = '')
     rgb = np.ascontiguousarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f'expected an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}')
+    return _image_msg(rgb, RGB8, stamp, frame_id)
+
+
+def _image_msg(pixels: np.ndarray, encoding: str, stamp: Time | None,
+               frame_id: str) -> Image:
+    """Wrap C-contiguous (H, W, ...) little-endian ``pixels`` as an Image, rows packed."""
     msg = Image()
     if stamp is not None:
         msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.height, msg.width = int(rgb.shape[0]), int(rgb.shape[1])
-    msg.encoding = RGB8
-    msg.is_bigendian = 0
-    msg.step = 3 * msg.width
+    msg.height, msg.width = int(pixels.shape[0]), int(pixels.shape[1])
+    msg.encoding, msg.is_bigendian = encoding, 0
+    msg.step = pixels.nbytes // max(msg.height, 1)
     buf = array.array('B')
-    buf.frombytes(memoryview(rgb).cast('B'))
+    buf.frombytes(memoryview(pixels).cast('B'))
     msg.data = buf
     return msg
 
@@ -101,16 +106,7 @@ def depth_to_msg(depth: np.ndarray, stamp: Time | None = None, frame_id: str = '
     depth = np.ascontiguousarray(depth, dtype='<f4')
     if depth.ndim != 2:
         raise ValueError(f'expected an (H, W) depth image, got shape {depth.shape}')
-    msg = Image()
-    if stamp is not None:
-        msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.height, msg.width = int(depth.shape[0]), int(depth.shape[1])
-    msg.encoding, msg.is_bigendian, msg.step = DEPTH, 0, 4 * msg.width
-    buf = array.array('B')
-    buf.frombytes(memoryview(depth).cast('B'))
-    msg.data = buf
-    return msg
+    return _image_msg(depth, DEPTH, stamp, frame_id)
 
 
 def msg_to_depth(msg: Image) -> np.ndarray:
