@@ -76,9 +76,10 @@ def test_a_camera_with_other_intrinsics_still_grasps(tmp_path):
 
 def test_a_cancel_in_the_approach_or_the_lift_stops_the_arm_within_half_a_second(tmp_path):
     """
-    Canceled while the arm moves in the approach, then in the lift: within 0.5 s of the
-    cell's time the measured arm joint speeds are near 0 (the controller brakes; the
-    safe stop's own motions follow).
+    A cancel while the arm moves, in the approach and in the lift, stops it within 0.5 s.
+
+    Within 0.5 s of the cell's time the measured arm joint speeds are near 0 (the
+    controller brakes; the safe stop's own motions follow).
     """
     with ClientGraph.private(tmp_path, (DOMAIN + 3) % 232, 'test_real_time') as g:
         g.timeout = 240.0

@@ -110,7 +110,8 @@ def depth_to_msg(depth: np.ndarray, stamp: Time | None = None, frame_id: str = '
 
 
 def msg_to_depth(msg: Image) -> np.ndarray:
-    """View a 32FC1 ``sensor_msgs/Image`` as an ``(H, W) float32`` array of metres (no copy).
+    """
+    View a 32FC1 ``sensor_msgs/Image`` as an ``(H, W) float32`` array of metres (no copy).
 
     Raises ValueError for another encoding or a buffer that does not match its size.
     """

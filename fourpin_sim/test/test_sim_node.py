@@ -150,8 +150,11 @@ def test_camera_image_shape_and_rate(graph):
 
 
 def test_a_depth_image_registered_to_the_colour_one(graph):
-    """camera/depth/image_raw: 32FC1 metres of the colour image's size, stamp and frame,
-    with its own camera_info (the same K); the table and object lie below the camera."""
+    """
+    camera/depth/image_raw: 32FC1 metres, the colour image's size and frame.
+
+    With its own camera_info (the same K); the table and object lie below the camera.
+    """
     depths, infos = [], []
     graph.node.create_subscription(Image, '/camera/depth/image_raw', depths.append,
                                    qos_profile_sensor_data)
@@ -317,11 +320,11 @@ def test_grasp_state_and_a_refused_exact_push_of_an_object_on_the_table(graph):
 @pytest.fixture
 def grasped(monkeypatch):
     """
-    Yield (sim_node, a probe node, their executor): an in-process sim_node (namespace
-    /inproc) that counts an object on the table as grasped.
+    Yield (sim_node, a probe node, their executor) of an in-process sim_node.
 
-    For the push loop's behaviour without a grasp first; the graph's sim_node refuses such
-    a push (test_grasp_state_and_a_refused_exact_push_of_an_object_on_the_table).
+    It runs in namespace /inproc and counts an object on the table as grasped: for the
+    push loop's behaviour without a grasp first; the graph's sim_node refuses such a push
+    (test_grasp_state_and_a_refused_exact_push_of_an_object_on_the_table).
     """
     rclpy.init(args=['--ros-args', '-r', '__ns:=/inproc', '-p', 'camera_rate:=0.0'])
     node = probe = None
@@ -504,8 +507,9 @@ def test_a_new_goal_or_a_topic_trajectory_preempts_a_goal(graph):
 
 def test_the_world_keeps_moving_during_a_push(grasped):
     """
-    An exact push of 2 s runs in the physics loop, in real time: fresh joint states and
-    /tf meanwhile; the object moves along the force.
+    An exact push of 2 s runs in the physics loop, in real time.
+
+    Fresh joint states and /tf meanwhile; the object moves along the force.
     """
     node, probe, executor = grasped
     spawn = probe.create_client(SpawnObject, 'sim/spawn_object')
