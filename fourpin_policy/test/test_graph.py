@@ -187,20 +187,25 @@ def test_a_goal_during_a_trial_is_rejected(graph):
 
 def test_silent_joint_states_fail_the_grasp_at_once_and_a_restart_recovers(graph):
     """
-    Kill sim_node mid-trial: the goal fails naming /joint_states.
+    Kill sim_node as the arm approaches: the goal fails naming /joint_states.
 
     That is long before the 60 s motion timeout; a restarted sim_node serves the next grasp.
+    Killed at a stage boundary rather than after a fixed time: a trial that waits on a
+    service then (the certification) is told that the service vanished instead.
     """
     spawn(graph, 'cube', seed=3)
-    client = ActionClient(graph.node, ExecuteGrasp, 'fourpin/execute_grasp')
-    sent = client.send_goal_async(GOAL)
-    assert spin_until_done(graph.executor, sent, 30.0) and sent.result().accepted
-    graph.spin_until(lambda: False, 3.0)
-    graph.procs.kill('sim_node')
-    done = sent.result().get_result_async()
-    assert spin_until_done(graph.executor, done, 20.0), 'the grasp hung on a dead simulator'
-    res = done.result().result
-    assert not res.success and '/joint_states' in res.message, res.message
+    killed = {}
+
+    def on_feedback(fb) -> None:
+        if fb.stage == 'approach' and not killed:
+            graph.procs.kill('sim_node')
+            killed['at'] = time.monotonic()
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=on_feedback, timeout=60.0)
+    assert killed, 'the trial never reached its approach'
+    assert time.monotonic() - killed['at'] < 20.0, 'the grasp hung on a dead simulator'
+    assert status == GoalStatus.STATUS_ABORTED and not res.success
+    assert '/joint_states' in res.message, res.message
     graph.procs.start('fourpin_sim', 'sim_node', SIM)
     spawn(graph, 'cube', seed=4)           # the restarted sim_node answers
     graph.joints.clear()
