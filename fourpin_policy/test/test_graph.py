@@ -67,6 +67,24 @@ def spawn(graph, shape: str, ns: str = '', seed: int = 0, timeout: float = 60.0)
     return res
 
 
+def grasp_killing(graph, node: str, stage: str, timeout: float | None = None):
+    """
+    Send GOAL and kill the process ``node`` as the trial enters ``stage``.
+
+    Returns (goal status, result, wall s from the kill to the result).
+    """
+    killed = {}
+
+    def on_feedback(fb) -> None:
+        if fb.stage == stage and not killed:
+            graph.procs.kill(node)
+            killed['at'] = time.monotonic()
+    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
+                                  feedback=on_feedback, timeout=timeout)
+    assert killed, f'the trial never reached its {stage}'
+    return status, res, time.monotonic() - killed['at']
+
+
 @pytest.fixture(scope='module')
 def graph(tmp_path_factory):
     """One cell in the root namespace for the module's tests."""
@@ -194,16 +212,8 @@ def test_silent_joint_states_fail_the_grasp_at_once_and_a_restart_recovers(graph
     service then (the certification) is told that the service vanished instead.
     """
     spawn(graph, 'cube', seed=3)
-    killed = {}
-
-    def on_feedback(fb) -> None:
-        if fb.stage == 'approach' and not killed:
-            graph.procs.kill('sim_node')
-            killed['at'] = time.monotonic()
-    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
-                                  feedback=on_feedback, timeout=60.0)
-    assert killed, 'the trial never reached its approach'
-    assert time.monotonic() - killed['at'] < 20.0, 'the grasp hung on a dead simulator'
+    status, res, took = grasp_killing(graph, 'sim_node', 'approach', timeout=60.0)
+    assert took < 20.0, 'the grasp hung on a dead simulator'
     assert status == GoalStatus.STATUS_ABORTED and not res.success
     assert '/joint_states' in res.message, res.message
     graph.procs.start('fourpin_sim', 'sim_node', SIM)
@@ -221,15 +231,7 @@ def test_a_planner_killed_mid_trial_is_named_at_once(graph):
     Within seconds (its node leaves the graph within the DDS lease), not after a timeout.
     """
     spawn(graph, 'X', seed=11)
-    killed = {}
-
-    def on_feedback(fb) -> None:
-        if fb.stage == 'plan' and not killed:
-            graph.procs.kill('gqs_node')
-            killed['at'] = time.monotonic()
-    status, res = graph.send_goal(ExecuteGrasp, 'fourpin/execute_grasp', GOAL,
-                                  feedback=on_feedback)
-    took = time.monotonic() - killed['at']
+    status, res, took = grasp_killing(graph, 'gqs_node', 'plan')
     assert status == GoalStatus.STATUS_ABORTED and '/plan_grasp' in res.message, res.message
     assert 'vanished' in res.message or 'not available' in res.message, res.message
     assert took < 10.0, took     # the 2 s input_timeout + the DDS lease, far below 60 s
